@@ -1,0 +1,7 @@
+"""Batched torch environments of the thesis (Appendix A), as TorchRL ``EnvBase`` subclasses."""
+from ._base import BatchedEnv, as_batch_size, wrap_angle
+from .lqr import LQREnv, LQRParams, lqr_irl_matrices
+from .nls import NLSEnv, NLSParams
+
+__all__ = ["BatchedEnv", "as_batch_size", "wrap_angle", "LQREnv", "LQRParams", "lqr_irl_matrices",
+           "NLSEnv", "NLSParams"]
