@@ -5,3 +5,7 @@ from .nls import NLSEnv, NLSParams
 
 __all__ = ["BatchedEnv", "as_batch_size", "wrap_angle", "LQREnv", "LQRParams", "lqr_irl_matrices",
            "NLSEnv", "NLSParams"]
+
+from .gym_api import HCGLGymEnv, register_gym_envs
+
+register_gym_envs()

@@ -23,9 +23,9 @@ __all__ = ["LQRParams", "LQREnv", "lqr_irl_matrices"]
 def lqr_irl_matrices(dim: int, omega: Sequence[float] | None = None, dtype=torch.float64):
     """The IRL basis ``(Q_k, R_k)`` stacked as ``[dim, dim, dim]`` tensors, or, with ``omega``,
     the weighted matrices ``(Q(omega), R(omega))``."""
-    eye = torch.eye(dim, dtype=dtype)
-    Qk = 0.1 * eye.expand(dim, dim, dim).clone() + 0.8 * torch.diag_embed(eye)
-    Rk = 0.9 * eye.expand(dim, dim, dim).clone() - 0.8 * torch.diag_embed(eye)
+    on_k = torch.eye(dim, dtype=torch.bool)  # row k: True at position k
+    Qk = torch.diag_embed(torch.where(on_k, torch.tensor(0.9, dtype=dtype), torch.tensor(0.1, dtype=dtype)))
+    Rk = torch.diag_embed(torch.where(on_k, torch.tensor(0.1, dtype=dtype), torch.tensor(0.9, dtype=dtype)))
     if omega is None:
         return Qk, Rk
     w = torch.as_tensor(omega, dtype=dtype)

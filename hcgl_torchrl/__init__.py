@@ -1,0 +1,7 @@
+"""hcgl_torchrl: Hierarchical Control Graph Learning on TorchRL (thesis Chapter 4)."""
+from .blocks import (Block, ConstantBlock, ControlBlock, FunctionBlock, HoldBlock, Learner, RewardAccumulator,
+                     SelectorBlock)
+from .graph import ACTION, REWARD, STATE, CompiledGraph, ControlGraph
+
+__all__ = ["ControlGraph", "CompiledGraph", "STATE", "ACTION", "REWARD", "Block", "FunctionBlock",
+           "ConstantBlock", "ControlBlock", "HoldBlock", "RewardAccumulator", "SelectorBlock", "Learner"]

@@ -1,0 +1,119 @@
+"""Environment throughput: ``python -m bench.envs`` (a benchmark, not a test).
+
+For every environment it measures environment steps per second through
+  (a) the gymnasium single-environment view (``gymnasium.make("hcgl/...")``),
+  (b) the TorchRL env's ``rollout`` (random actions from the action spec) at E = 1, 64 and 4096,
+  (c) a tight ``env._step`` loop at E = 4096 (actions drawn once, state fed back),
+and the ratio of the best batched figure to (a).  The last line printed is one JSON object keyed by
+environment name.  Figures on a shared 2-core machine are noisy: compare ratios from one run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import gymnasium as gym
+import torch
+from tensordict import TensorDict
+
+import envs  # noqa: F401  (registers the gymnasium ids)
+from envs.gym_api import GYM_IDS
+
+#: bench name -> (gymnasium id, constructor kwargs)
+ENVS = {
+    "lqr": ("hcgl/LQR-v0", {}),
+    "nls": ("hcgl/NLS-v0", {}),
+    "ship_steering": ("hcgl/ShipSteering-v0", {"preset": "small"}),
+    "segway": ("hcgl/Segway-v0", {}),
+    "prey_predator": ("hcgl/PreyPredator-v0", {}),
+}
+
+
+def _env_cls(gym_id):
+    import importlib
+
+    module, name = GYM_IDS[gym_id]
+    return getattr(importlib.import_module(module), name)
+
+
+def _timed(fn, seconds: float, min_iters: int = 3) -> float:
+    """Calls ``fn`` (which returns the number of env steps it did) until ``seconds`` pass; steps/s."""
+    fn()  # warm-up
+    steps, n, t0 = 0, 0, time.perf_counter()
+    while n < min_iters or time.perf_counter() - t0 < seconds:
+        steps += fn()
+        n += 1
+    return steps / (time.perf_counter() - t0)
+
+
+def bench_gym(gym_id, kwargs, seconds):
+    env = gym.make(gym_id, **kwargs)
+    env.reset(seed=0)
+    actions = [env.action_space.sample() for _ in range(256)]
+
+    def run():
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+        return len(actions)
+
+    return _timed(run, seconds)
+
+
+def bench_rollout(cls, kwargs, E, seconds, T=100):
+    env = cls([E], seed=0, **kwargs)
+
+    def run():
+        env.rollout(T, break_when_any_done=False)
+        return E * T
+
+    return _timed(run, seconds)
+
+
+def bench_step_loop(cls, kwargs, E, seconds, T=200):
+    env = cls([E], seed=0, **kwargs)
+    td0 = env.reset()
+    actions = torch.stack([env.action_spec.rand() for _ in range(16)])
+
+    def run():
+        td = TensorDict({"observation": td0["observation"], "t": td0["t"]}, batch_size=[E])
+        with torch.no_grad():
+            for i in range(T):
+                td.set("action", actions[i % 16])
+                out = env._step(td)
+                td = TensorDict({"observation": out.get("observation"), "t": out.get("t")},
+                                batch_size=[E])
+        return E * T
+
+    return _timed(run, seconds)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--envs", nargs="*", default=list(ENVS), choices=list(ENVS))
+    p.add_argument("--sizes", nargs="*", type=int, default=[1, 64, 4096], help="rollout batch sizes")
+    p.add_argument("--loop-size", type=int, default=4096, help="batch size of the _step loop")
+    p.add_argument("--seconds", type=float, default=1.5, help="time per measurement")
+    args = p.parse_args(argv)
+
+    results = {}
+    for name in args.envs:
+        gym_id, kwargs = ENVS[name]
+        cls = _env_cls(gym_id)
+        r = {"gym_single": bench_gym(gym_id, kwargs, args.seconds)}
+        for E in args.sizes:
+            r[f"rollout_E{E}"] = bench_rollout(cls, kwargs, E, args.seconds)
+        r[f"step_loop_E{args.loop_size}"] = bench_step_loop(cls, kwargs, args.loop_size, args.seconds)
+        best = max(v for k, v in r.items() if k != "gym_single")
+        r["best_batched"] = best
+        r["ratio_best_to_gym"] = best / r["gym_single"]
+        results[name] = {k: round(v, 1) for k, v in r.items()}
+        print(f"{name:14s} " + "  ".join(f"{k}={v:,.0f}" for k, v in results[name].items()), flush=True)
+    print(json.dumps(results))
+    return results
+
+
+if __name__ == "__main__":
+    main()

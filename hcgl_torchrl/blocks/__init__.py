@@ -1,0 +1,10 @@
+"""Blocks of the control graph (thesis §4.1.3)."""
+from .accumulator import RewardAccumulator
+from .base import Block, Carried
+from .control import ControlBlock, Learner
+from .function import ConstantBlock, FunctionBlock
+from .hold import HoldBlock
+from .selector import SelectorBlock
+
+__all__ = ["Block", "Carried", "ControlBlock", "Learner", "FunctionBlock", "ConstantBlock", "HoldBlock",
+           "RewardAccumulator", "SelectorBlock"]

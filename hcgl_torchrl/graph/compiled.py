@@ -1,0 +1,165 @@
+"""The compiled control graph: a graph-aware ``TensorDictSequential`` running one control cycle.
+
+Its modules are the blocks in topological order followed by the action interface, so it is the
+policy of ``env.rollout`` and of a ``torchrl.collectors.Collector`` over ``graph.wrap_env(env)``.
+``forward`` calls the blocks directly on the same tensordict (no sub-selection): the per-module cost
+of ``TensorDictSequential``'s generic path is what dominates small graphs on CPU.
+"""
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from torchrl.envs import TransformedEnv
+
+from .. import keys as K
+from ..blocks.base import Block
+from ..blocks.control import ControlBlock
+from .transforms import make_graph_transforms, make_primer_from_specs
+
+__all__ = ["CompiledGraph", "ActionInterface"]
+
+
+class ActionInterface(TensorDictModuleBase):
+    """Writes the concatenated outputs of its drivers to ``action`` and carries them as the last
+    applied action ``("next", "hcgl", "env", "action")``."""
+
+    def __init__(self, driver_keys, action_key="action"):
+        super().__init__()
+        self.driver_keys = list(driver_keys)
+        self.in_keys = list(driver_keys)
+        self.out_keys = [action_key, K.nxt(K.LAST_ACTION_KEY)]
+        self.action_key = action_key
+
+    def forward(self, tensordict):
+        ks = self.driver_keys
+        a = tensordict.get(ks[0]) if len(ks) == 1 else torch.cat([tensordict.get(k) for k in ks], -1)
+        tensordict.set(self.action_key, a)
+        tensordict.set(K.nxt(K.LAST_ACTION_KEY), a)
+        return tensordict
+
+
+class CompiledGraph(TensorDictSequential):
+    """Built by :meth:`ControlGraph.compile`; do not instantiate directly."""
+
+    def __init__(self, modules, *, graph, order, dims, drivers, dtype, state_dim, action_dim,
+                 observation_key="observation"):
+        iface = ActionInterface([K.out_key(d) if d not in K.INTERFACES else
+                                 {K.STATE: observation_key, K.REWARD: K.LAST_REWARD_KEY,
+                                  K.ACTION: K.LAST_ACTION_KEY}[d] for d in drivers])
+        super().__init__(*[m for _, m in modules], iface)
+        self.graph, self.order, self.dims = graph, list(order), dict(dims)
+        self.drivers, self.dtype = list(drivers), dtype
+        self.state_dim, self.action_dim = state_dim, action_dim
+        self.observation_key = observation_key
+        self._blocks = [m for _, m in modules]
+        self.blocks = {n: m for n, m in modules if not n.endswith("/tail")}
+        self.action_interface = iface
+
+    # ------------------------------------------------------------------ control cycle
+    def forward(self, tensordict: TensorDictBase, *args, **kwargs) -> TensorDictBase:
+        for m in self._blocks:
+            m.forward(tensordict)
+        self.action_interface.forward(tensordict)
+        return tensordict
+
+    @contextmanager
+    def _terminal_mode(self):
+        for m in self._blocks:
+            m._terminal_mode = True
+        try:
+            yield
+        finally:
+            for m in self._blocks:
+                m._terminal_mode = False
+
+    @torch.no_grad()
+    def terminal_cycle(self, next_td: TensorDictBase) -> TensorDictBase:
+        """Evaluate the graph without decisions on a done step's next state (the cycle the
+        environment reset skips), so that reward edges see the last reward of an episode."""
+        td = next_td.copy()
+        td.set(K.IS_INIT_KEY, torch.zeros((*td.batch_size, 1), dtype=torch.bool, device=td.device))
+        with self._terminal_mode():
+            for m in self._blocks:
+                m.forward(td)
+        return td
+
+    # ------------------------------------------------------------------ environment side
+    def carried_specs(self) -> dict:
+        """Every carried key -> (trailing shape, dtype, default on reset)."""
+        specs = {}
+        if self.action_dim is not None:
+            specs[K.LAST_ACTION_KEY] = ((self.action_dim,), None, 0.0)
+        for m in self._blocks:
+            for entry, c in m.carried().items():
+                specs[m.carried_key(entry)] = (tuple(c.shape), c.dtype, c.default)
+            if m.raises_alarm:
+                specs[K.alarm_key(m.name)] = ((1,), torch.bool, False)
+        return specs
+
+    def make_primer(self):
+        """The ``TensorDictPrimer`` that declares and resets every carried key."""
+        return make_primer_from_specs(self.carried_specs(), self.dtype)
+
+    def make_transforms(self):
+        """``Compose(InitTracker(), RewardInterface(), primer)``: what the env needs for this graph."""
+        return make_graph_transforms(self.make_primer())
+
+    def wrap_env(self, env) -> TransformedEnv:
+        """``TransformedEnv(env, self.make_transforms())``."""
+        return TransformedEnv(env, self.make_transforms())
+
+    # ------------------------------------------------------------------ learning
+    def control_blocks(self) -> dict[str, ControlBlock]:
+        return {n: b for n, b in self.blocks.items() if isinstance(b, ControlBlock)}
+
+    def induced(self, batch: TensorDictBase) -> dict:
+        """Induced data (:class:`~hcgl_torchrl.induced.InducedData`) of every control block with a
+        reward edge, from a collected ``[*B, T]`` batch; episodes may straddle successive batches."""
+        from ..induced import InducedEnvironment, extract_all
+
+        if not hasattr(self, "_extractors") or self._extractors is None:
+            self._extractors = {n: InducedEnvironment(self, n) for n, b in self.control_blocks().items()
+                                if b.reward_key is not None}
+        return extract_all(self, self._extractors, batch)
+
+    def reset_induced(self) -> None:
+        """Forget unfinished induced transitions (call when data stops being contiguous, e.g.
+        between training and evaluation phases)."""
+        self._extractors = None
+
+    def learn(self, batch: TensorDictBase) -> dict:
+        """Extract every block's induced data and pass it to the learners that are learning
+        (training mode, not frozen).  Returns ``{block: stats}`` for learners that reported."""
+        stats = {}
+        for n, data in self.induced(batch).items():
+            b = self.blocks[n]
+            if b.learning:
+                s = b.learner.observe(data)
+                if s:
+                    stats[n] = s
+        return stats
+
+    def block(self, name: str) -> Block:
+        try:
+            return self.blocks[name]
+        except KeyError:
+            raise KeyError(f"no block named {name!r}; blocks: {sorted(self.blocks)}") from None
+
+    # ------------------------------------------------------------------ reporting
+    def describe(self) -> str:
+        from .diagram import describe
+
+        return describe(self)
+
+    def to_mermaid(self) -> str:
+        from .diagram import to_mermaid
+
+        return to_mermaid(self.graph)
+
+    def to_dot(self) -> str:
+        from .diagram import to_dot
+
+        return to_dot(self.graph)
