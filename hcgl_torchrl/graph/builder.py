@@ -236,7 +236,7 @@ class ControlGraph:
             if state.get(n) == "done":
                 return
             if state.get(n) == "active":
-                cyc = path[path.index(n):] + [n]
+                cyc = (path[path.index(n):] + [n])[::-1]  # in data-flow direction
                 raise CycleError(
                     "the graph has a cycle outside the action interface: " + " -> ".join(cyc)
                     + "; break it with an alarm edge (read one cycle later), a hold, or by reading the last "

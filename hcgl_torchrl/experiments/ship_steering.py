@@ -1,0 +1,53 @@
+"""The ship-steering control graph of thesis Fig. 4.1 (§4.3.1).
+
+C_H picks a position set-point; phi turns it into (heading error, distance) w.r.t. the ship; C_L
+turns the heading error into the rudder command u; C_L's induced episode ends after 100 steps or
+within 0.2 m of the set-point (big field: 2 m *(orig)*), and its alarm makes C_H pick a new set-point.
+C_H is rewarded by R_gamma, the gamma = 0.99 discounted sum of environment rewards since its
+decision; C_L by R_L = cos(heading error).
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+
+from ..blocks import ControlBlock, FunctionBlock, RewardAccumulator
+from ..graph import ACTION, REWARD, STATE, ControlGraph
+
+__all__ = ["ship_errors", "ship_steering_graph"]
+
+
+def ship_errors(state: torch.Tensor, setpoint: torch.Tensor) -> torch.Tensor:
+    """phi: ``[heading error, distance]`` of the ship ``[x, y, theta, omega]`` w.r.t. a set-point.
+
+    The ship moves by ``(v sin theta, v cos theta)`` (Appendix A.3), so the heading towards the
+    set-point is ``atan2(dx, dy)``; the error is wrapped to [-pi, pi).
+    """
+    dx = setpoint[..., 0:1] - state[..., 0:1]
+    dy = setpoint[..., 1:2] - state[..., 1:2]
+    err = torch.remainder(torch.atan2(dx, dy) - state[..., 2:3] + math.pi, 2 * math.pi) - math.pi
+    return torch.cat([err, torch.sqrt(dx * dx + dy * dy)], dim=-1)
+
+
+def _cos_heading_error(e: torch.Tensor) -> torch.Tensor:
+    return torch.cos(e[..., 0:1])
+
+
+def ship_steering_graph(high_policy, low_policy, high_learner=None, low_learner=None, *,
+                        gamma: float = 0.99, low_horizon: int = 100, close: float = 0.2) -> ControlGraph:
+    """Fig. 4.1 as a :class:`ControlGraph` (not yet compiled)."""
+    g = ControlGraph()
+    g.add("C_H", ControlBlock(high_policy, learner=high_learner, gamma=1.0))
+    g.add("phi", FunctionBlock(ship_errors, out_dim=2, split_inputs=True))
+    g.add("C_L", ControlBlock(low_policy, learner=low_learner, horizon=low_horizon,
+                              absorbing=lambda e: e[..., 1:2] < close))
+    g.add("R_L", FunctionBlock(_cos_heading_error, out_dim=1))
+    g.add("R_gamma", RewardAccumulator("discounted", gamma))
+
+    g.data(STATE, "phi").data("C_H", "phi").data("phi", "C_L").data("C_L", ACTION)
+    g.data(STATE, "C_H")
+    g.data("phi", "R_L").reward("R_L", "C_L")
+    g.data(REWARD, "R_gamma").alarm("C_L", "R_gamma").reward("R_gamma", "C_H")
+    g.alarm("C_L", "C_H")
+    return g
