@@ -96,7 +96,11 @@ def main(argv=None):
     p.add_argument("--sizes", nargs="*", type=int, default=[1, 64, 4096], help="rollout batch sizes")
     p.add_argument("--loop-size", type=int, default=4096, help="batch size of the _step loop")
     p.add_argument("--seconds", type=float, default=1.5, help="time per measurement")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch intra-op threads (1: element-wise ops on a few thousand envs do not gain from "
+                        "more, and on a shared 2-core machine extra threads make them many times slower)")
     args = p.parse_args(argv)
+    torch.set_num_threads(args.threads)
 
     results = {}
     for name in args.envs:
