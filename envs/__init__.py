@@ -2,9 +2,10 @@
 from ._base import BatchedEnv, as_batch_size, wrap_angle
 from .lqr import LQREnv, LQRParams, lqr_irl_matrices
 from .nls import NLSEnv, NLSParams
+from .ship_steering import ShipSteeringEnv, ShipSteeringParams
 
 __all__ = ["BatchedEnv", "as_batch_size", "wrap_angle", "LQREnv", "LQRParams", "lqr_irl_matrices",
-           "NLSEnv", "NLSParams"]
+           "NLSEnv", "NLSParams", "ShipSteeringEnv", "ShipSteeringParams"]
 
 from .gym_api import HCGLGymEnv, register_gym_envs
 

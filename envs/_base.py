@@ -150,6 +150,13 @@ class BatchedEnv(EnvBase):
                 f"{action.dtype}. Build it with env.action_spec.rand() or cast with .to(env.dtype_)."
             )
 
+    def _check_state(self, state: torch.Tensor) -> None:
+        if state.dtype != self.dtype_ or state.shape[-1] != self.state_dim:
+            raise ValueError(
+                f"{type(self).__name__}: observation must have trailing size {self.state_dim} and dtype "
+                f"{self.dtype_}; got shape {list(state.shape)} and dtype {state.dtype}. States come from "
+                f"env.reset(); build the env with dtype={state.dtype} to step {state.dtype} states.")
+
     # ------------------------------------------------------------------ EnvBase API
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         B = self.batch_size
@@ -173,6 +180,7 @@ class BatchedEnv(EnvBase):
         action = tensordict.get("action")
         self._check_action(action)
         state = tensordict.get("observation")
+        self._check_state(state)
         next_state, reward, terminated = self._dynamics(state, action)
         t = tensordict.get("t") + 1
         truncated = (t >= self.horizon) & ~terminated

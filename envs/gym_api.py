@@ -82,7 +82,7 @@ class HCGLGymEnv(gym.Env):
                 bool(out.get("truncated").item()), {})
 
     def _obs(self):
-        return self._td.get("observation")[0].cpu().numpy().astype(self._np_dtype, copy=False)
+        return np.array(self._td.get("observation")[0].cpu().numpy(), dtype=self._np_dtype, copy=True)
 
 
 def register_gym_envs() -> None:

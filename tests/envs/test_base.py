@@ -73,3 +73,11 @@ def test_gymnasium_view_matches_batched_env():
     out = env.step(td.set("action", torch.tensor([[1.0, -2.0]], dtype=torch.float64)))
     np.testing.assert_allclose(o, out["next", "observation"][0].numpy())
     assert r == pytest.approx(out["next", "reward"].item())
+
+
+def test_wrong_state_dtype_is_named():
+    env = LQREnv([2], dim=2, dtype=torch.float64)
+    td = TensorDict({"observation": torch.zeros(2, 2), "t": torch.zeros(2, 1, dtype=torch.long),
+                     "action": torch.zeros(2, 2, dtype=torch.float64)}, batch_size=[2])
+    with pytest.raises(ValueError, match=r"observation must have trailing size 2 and dtype torch.float64"):
+        env.step(td)
