@@ -1,0 +1,5 @@
+"""Experiment runtime: epoch loop, episode statistics, outputs and checkpoints (DESIGN §5)."""
+from .episodes import EpisodeTracker
+from .trainer import EpochResult, Trainer
+
+__all__ = ["EpisodeTracker", "Trainer", "EpochResult"]

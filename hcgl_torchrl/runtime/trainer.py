@@ -1,0 +1,129 @@
+"""The epoch loop of the thesis experiments (§4.3): train episodes with learning, then evaluation.
+
+Epoch 0 evaluates the initial agent; each later epoch runs ``train_episodes`` environment episodes
+per run with learning on, then ``eval_episodes`` per run with learning off, and records per run the
+mean discounted return J and mean length L of the evaluation episodes.  Data comes from a TorchRL
+``Collector`` driving the compiled graph over ``graph.wrap_env(env)`` in ``[R, E, T]`` batches;
+every environment restarts as soon as its episode ends, and a phase ends when every run has
+completed its episode quota (a run that finishes early keeps collecting -- and learning, in training
+-- until the slowest run is done; evaluation uses each run's first ``eval_episodes`` episodes).
+
+Departures: the original code ran one environment per run, one run per process, in synchronised
+episodes.  REFERENCE §3 notes that counting completed episodes per run with partial resets gave the
+same learning curve with 2.4x fewer steps.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+
+from .episodes import EpisodeTracker
+
+__all__ = ["Trainer", "EpochResult"]
+
+
+@dataclass
+class EpochResult:
+    epoch: int
+    J: torch.Tensor            # [R]
+    L: torch.Tensor            # [R]
+    learner_stats: dict = field(default_factory=dict)   # block -> {stat: float or [R] tensor}
+    env_steps: int = 0
+    wall_s: float = 0.0
+
+
+class Trainer:
+    """Runs epochs of an agent (a :class:`CompiledGraph`) on a batched env of shape ``[R, E]``.
+
+    Args:
+        env: the batched environment (``batch_size = [R, E]``); wrapped with the graph's transforms.
+        agent: the compiled control graph (policy + learners).
+        train_episodes / eval_episodes: episodes per run and epoch.
+        steps_per_batch: the ``T`` of each collector batch.
+        gamma: discount of J (the environment's).
+    """
+
+    def __init__(self, env, agent, *, train_episodes: int, eval_episodes: int, steps_per_batch: int = 100,
+                 gamma: float | None = None, max_batches_per_phase: int = 100_000):
+        if len(env.batch_size) != 2:
+            raise ValueError(f"Trainer: the env batch shape must be [R, E], got {list(env.batch_size)}")
+        for name, v in (("train_episodes", train_episodes), ("eval_episodes", eval_episodes),
+                        ("steps_per_batch", steps_per_batch)):
+            if not isinstance(v, int) or v < (0 if name == "train_episodes" else 1):
+                raise ValueError(f"Trainer: {name} must be a positive int, got {v!r}")
+        self.env, self.agent = env, agent
+        self.tenv = agent.wrap_env(env)
+        self.R, self.E = int(env.batch_size[0]), int(env.batch_size[1])
+        self.train_episodes, self.eval_episodes = train_episodes, eval_episodes
+        self.T = steps_per_batch
+        self.gamma = float(env.gamma if gamma is None else gamma)
+        self.max_batches = max_batches_per_phase
+        self.env_steps = 0
+        self.last_eval_batches: list[TensorDictBase] = []
+
+    # ------------------------------------------------------------------ one phase
+    def _phase(self, n_episodes: int, learn: bool, keep_batches: bool = False):
+        self.agent.train(learn)
+        self.agent.reset_induced()
+        tracker = EpisodeTracker(self.env.batch_size, self.gamma)
+        stats: dict = {}
+        kept = []
+        if n_episodes == 0:
+            return tracker, stats, kept
+        collector = Collector(self.tenv, self.agent, frames_per_batch=self.R * self.E * self.T, total_frames=-1,
+                              auto_register_policy_transforms=False)
+        try:
+            for i, batch in enumerate(collector):
+                self.env_steps += batch.numel()
+                if learn:
+                    for blk, s in self.agent.learn(batch).items():
+                        stats.setdefault(blk, []).append(s)
+                tracker.update(batch)
+                if keep_batches:
+                    kept.append(batch.exclude("collector"))
+                if int(tracker.counts().min()) >= n_episodes:
+                    break
+                if i + 1 >= self.max_batches:
+                    raise RuntimeError(f"phase did not complete {n_episodes} episodes per run within "
+                                       f"{self.max_batches} batches of {self.T} steps (counts "
+                                       f"{tracker.counts().tolist()}); raise trainer.max_batches_per_phase")
+        finally:
+            collector.shutdown()
+        return tracker, stats, kept
+
+    def evaluate(self, epoch: int, keep_batches: bool = False) -> EpochResult:
+        t0 = time.perf_counter()
+        tracker, _, kept = self._phase(self.eval_episodes, learn=False, keep_batches=keep_batches)
+        self.last_eval_batches = kept
+        J, L = tracker.summary(self.eval_episodes)
+        return EpochResult(epoch, J, L, wall_s=time.perf_counter() - t0)
+
+    def train_epoch(self, epoch: int, keep_batches: bool = False) -> EpochResult:
+        """Training episodes (learning on), then the evaluation of epoch ``epoch``."""
+        t0 = time.perf_counter()
+        _, stats, _ = self._phase(self.train_episodes, learn=True)
+        res = self.evaluate(epoch, keep_batches=keep_batches)
+        res.learner_stats = _merge_stats(stats)
+        res.wall_s = time.perf_counter() - t0
+        return res
+
+
+def _merge_stats(stats: dict) -> dict:
+    """Average each learner statistic over the updates of the epoch (per run when it is a tensor)."""
+    out = {}
+    for blk, items in stats.items():
+        keys = {k for s in items for k in s}
+        merged = {}
+        for k in keys:
+            vals = [s[k] for s in items if k in s]
+            vals = [v if torch.is_tensor(v) else torch.tensor(float(v)) for v in vals]
+            try:
+                merged[k] = torch.stack([v.to(torch.float64) for v in vals]).mean(0)
+            except RuntimeError:
+                merged[k] = torch.tensor([float(v.mean()) for v in vals]).mean()
+        out[blk] = merged
+    return out
