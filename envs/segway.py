@@ -32,8 +32,9 @@ Where we depart from, or choose within, the thesis text:
   DOP853, used here at a fixed step, without its error estimator) reaches ~1e-8 with 2 sub-steps
   at a fraction of that cost.  Default: ``integrator="dop853"``, ``n_substeps=None`` meaning
   ``ceil(dt / 0.01)`` (2 at the thesis ``dt``); ``integrator="rk4"`` is available (by default with
-  ``ceil(dt / 0.00125)`` sub-steps, 16 at the thesis ``dt``, about 3x slower for the same accuracy).
-  The environment is not differentiable (the integrator writes into reused buffers).
+  ``ceil(dt / 0.00125)`` sub-steps, 16 at the thesis ``dt``, about 2.5x slower for similar accuracy).
+  In float32 (the default dtype) rounding dominates: trajectories agree with float64 to ~1e-5
+  relative.  The environment is not differentiable (the integrator writes into reused buffers).
 * **Control period.**  The thesis text says the torque is applied for ``dt = 0.02`` s (our default);
   Table A.3 lists ``dt = 1e-2`` and the original code integrates over 0.01 s (``dt=0.01``).
 * **Reward on the next state.**  The thesis writes ``r(t) = -x(t) Q x(t)'``.  Fall/out can only be
@@ -318,7 +319,8 @@ class SegwayEnv(BatchedEnv):
         zab.div_(den)
 
     def _workspace(self, N: int, dtype: torch.dtype, device: torch.device) -> dict:
-        """Scratch buffers and their row views for ``N`` environments, made once and reused.
+        """Scratch buffers and their row views for ``N`` environments, made once and reused (one
+        work array ``Z``, reused by every sub-step).
 
         Building views costs about as much as an arithmetic op on 4096 floats, so they are made here
         once instead of every step.  Nothing returned by :meth:`_dynamics` aliases these buffers.
@@ -328,23 +330,18 @@ class SegwayEnv(BatchedEnv):
         if ws is not None:
             return ws
         S, W = self._S, self._W
-        subs = []
-        for _ in range(self._n):
-            Z = torch.empty((2, W, N), dtype=dtype, device=device)
-            za, zb = Z.unbind(0)
-            subs.append(dict(
-                Z=Z, head=Z[:, :2], flat=Z.view(2 * W, N),
-                a=za[0], w=za[1], za=za.unbind(0)[2:], zb=zb.unbind(0)[2:],
-                blocks=[Z[:, 2 + i] for i in range(S)],
-                ins=[za[:2 + i] for i in range(1, S)],
-            ))
+        Z = torch.empty((2, W, N), dtype=dtype, device=device)
+        za, zb = Z.unbind(0)
         aw = torch.empty((2, N), dtype=dtype, device=device)
         # Gathers that transpose faster than .T.contiguous() on [N, 4] (about 2x on CPU):
         # x [N, 4] (flat) -> rows [alpha, w_a, s, w_b]; F @ Z rows [s, alpha, w_a, w_b] -> [N, 4] (flat).
         k = torch.arange(N, device=device)
         perm_in = torch.cat([4 * k + 1, 4 * k + 2, 4 * k, 4 * k + 3])
         perm_out = (torch.arange(4, device=device) * N + k[:, None]).reshape(-1)
-        ws = dict(subs=subs, aw=aw, aw_rows=aw.unbind(0), perm_in=perm_in, perm_out=perm_out,
+        ws = dict(head=Z[:, :2], flat=Z.view(2 * W, N), a=za[0], w=za[1],
+                  za=za.unbind(0)[2:], zb=zb.unbind(0)[2:], blocks=[Z[:, 2 + i] for i in range(S)],
+                  ins=[za[:2 + i] for i in range(1, S)],
+                  aw=aw, aw_rows=aw.unbind(0), perm_in=perm_in, perm_out=perm_out,
                   nxt=torch.empty((4, N), dtype=dtype, device=device))
         self._ws_cache[key] = ws
         return ws
@@ -356,27 +353,28 @@ class SegwayEnv(BatchedEnv):
         h1u = u * self._k["h1"]
         aw, (a_s, w_s) = ws["aw"], ws["aw_rows"]
         stage, accel, n = self._stage, self._accel, self._n
-        subs = ws["subs"]
-        z = subs[0]
-        z["head"].copy_(torch.index_select(x.reshape(-1), 0, ws["perm_in"]).view(2, 2, N))
+        za, zb, blocks, ins, head, flat = ws["za"], ws["zb"], ws["blocks"], ws["ins"], ws["head"], ws["flat"]
+        head.copy_(torch.index_select(x.reshape(-1), 0, ws["perm_in"]).view(2, 2, N))
         for sub in range(n):
-            za, zb, blocks = z["za"], z["zb"], z["blocks"]
-            accel(z["a"], z["w"], u, h1u, za[0], zb[0], blocks[0])
-            for i, (M, zin) in enumerate(zip(stage, z["ins"]), start=1):
+            accel(ws["a"], ws["w"], u, h1u, za[0], zb[0], blocks[0])
+            for i, (M, zin) in enumerate(zip(stage, ins), start=1):
                 torch.mm(M, zin, out=aw)
                 accel(a_s, w_s, u, h1u, za[i], zb[i], blocks[i])
             if sub == n - 1:
-                new = torch.mm(self._F, z["flat"])                  # rows [s, alpha, w_a, w_b]
+                new = torch.mm(self._F, flat)                       # rows [s, alpha, w_a, w_b]
                 return torch.index_select(new.view(-1), 0, ws["perm_out"]).view(N, 4)
-            nxt = subs[sub + 1]
-            torch.mm(self._Fnext, z["flat"], out=ws["nxt"])
-            nxt["head"].copy_(ws["nxt"].view(2, 2, N))
-            z = nxt
+            torch.mm(self._Fnext, flat, out=ws["nxt"])              # next [alpha, w_a, s, w_b]
+            head.copy_(ws["nxt"].view(2, 2, N))
         raise AssertionError  # pragma: no cover
 
     def _dynamics(self, state, action):
         p = self.params
         B = state.shape[:-1]
+        if state.shape[-1:] != (4,) or state.dtype != self.dtype_ or action.shape != (*B, 1):
+            raise ValueError(
+                f"SegwayEnv: observation must have shape [..., 4] and dtype {self.dtype_}, and action the "
+                f"shape [..., 1] with the same leading dims; got observation {list(state.shape)} "
+                f"{state.dtype} and action {list(action.shape)}")
         u = action.reshape(-1).clamp(-p.u_max, p.u_max)
         x = self._integrate(state.reshape(-1, 4), u)
         if p.wrap_alpha:
