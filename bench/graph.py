@@ -10,37 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 
 import torch
 
 from envs import ShipSteeringEnv
-from hcgl_torchrl.experiments import ship_steering_graph
-
-
-class FixedSetPoint(torch.nn.Module):
-    """C_H with fixed parameters: a set-point drawn from N(mu, sigma^2) (own generator)."""
-
-    def __init__(self, mu=(75.0, 75.0), sigma=(40.0, 40.0), seed=0, dtype=torch.float64):
-        super().__init__()
-        self.mu, self.sigma = torch.tensor(mu, dtype=dtype), torch.tensor(sigma, dtype=dtype)
-        self.gen = torch.Generator().manual_seed(seed)
-
-    def forward(self, x):
-        eps = torch.randn(x.shape[:-1] + (2,), generator=self.gen, dtype=x.dtype)
-        return self.mu + self.sigma * eps
-
-
-class FixedProportional(torch.nn.Module):
-    """C_L with fixed parameters: u = |k| * heading error, clipped to the rudder range."""
-
-    def __init__(self, k=1.0):
-        super().__init__()
-        self.k = abs(k)
-
-    def forward(self, e):
-        return (self.k * e[..., 0:1]).clamp(-math.pi / 12, math.pi / 12)
+from hcgl_torchrl.experiments.ship_steering import FixedProportional, FixedSetPoint, ship_steering_graph
 
 
 def build(E, seed=0):

@@ -15,7 +15,7 @@ import torch
 from ..blocks import ControlBlock, FunctionBlock, RewardAccumulator
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 
-__all__ = ["ship_errors", "ship_steering_graph"]
+__all__ = ["ship_errors", "ship_steering_graph", "FixedSetPoint", "FixedProportional", "fixed_agent"]
 
 
 def ship_errors(state: torch.Tensor, setpoint: torch.Tensor) -> torch.Tensor:
@@ -51,3 +51,36 @@ def ship_steering_graph(high_policy, low_policy, high_learner=None, low_learner=
     g.data(REWARD, "R_gamma").alarm("C_L", "R_gamma").reward("R_gamma", "C_H")
     g.alarm("C_L", "C_H")
     return g
+
+
+class FixedSetPoint(torch.nn.Module):
+    """C_H with fixed parameters: a set-point drawn from N(mu, sigma^2) at each decision (own generator)."""
+
+    def __init__(self, mu=(75.0, 75.0), sigma=(40.0, 40.0), seed: int = 0):
+        super().__init__()
+        self.register_buffer("mu", torch.as_tensor(mu, dtype=torch.float64))
+        self.register_buffer("sigma", torch.as_tensor(sigma, dtype=torch.float64))
+        self.gen = torch.Generator().manual_seed(int(seed))
+        self.out_dim = 2
+
+    def forward(self, x):
+        eps = torch.randn(x.shape[:-1] + (2,), generator=self.gen, dtype=x.dtype)
+        return self.mu.to(x.dtype) + self.sigma.to(x.dtype) * eps
+
+
+class FixedProportional(torch.nn.Module):
+    """C_L with fixed parameters: ``u = |k| * heading error``, clipped to the rudder range."""
+
+    def __init__(self, k: float = 1.0):
+        super().__init__()
+        self.k = abs(float(k))
+        self.out_dim = 1
+
+    def forward(self, e):
+        return (self.k * e[..., 0:1]).clamp(-math.pi / 12, math.pi / 12)
+
+
+def fixed_agent(runs: int = 1, seed: int = 0, mu=(75.0, 75.0), sigma=(40.0, 40.0), k: float = 1.0,
+                **_) -> ControlGraph:
+    """Fig. 4.1 with fixed policies and no learners (benchmarks, smoke runs)."""
+    return ship_steering_graph(FixedSetPoint(mu, sigma, seed=seed), FixedProportional(k))

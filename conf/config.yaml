@@ -1,0 +1,47 @@
+# hcgl_torchrl: every experiment is `python train.py +exp=<name>`; any field below can be overridden
+# on the command line (`runs=5 trainer.epochs=3`).
+defaults:
+  - env: ship_steering_small
+  - agent: ship_steering_fixed
+  - logger: csv
+  - _self_
+
+# Name of the experiment: the exp/ files set it; names the output folder.
+exp: default
+# Seed of every generator (envs, policies, learners): the same seed gives the same result.
+seed: 0
+# R: independent runs in one process (replicas of the whole agent, each with its own parameters and data).
+runs: 4
+# E: parallel environments per run.
+envs_per_run: 10
+# Floating dtype of the simulation: null keeps the env's default (float64 for ship steering).
+dtype: null
+# torch intra-op threads; 1 is fastest for element-wise work on a few thousand envs on 2 cores.
+threads: 1
+# Path of an earlier run directory to continue from its last checkpoint (null: a fresh run).
+resume: null
+# Show a progress bar over epochs.
+progress: true
+
+trainer:
+  # Epochs after the initial evaluation (epoch 0).
+  epochs: 3
+  # Training episodes per run and epoch (learning on).
+  train_episodes: 20
+  # Evaluation episodes per run and epoch (learning off); J and L are their means.
+  eval_episodes: 10
+  # T: control cycles per collector batch (each batch is [R, E, T]).
+  steps_per_batch: 100
+  # Safety bound on collector batches per phase (raises a clear error if a phase never ends).
+  max_batches_per_phase: 100000
+  # Save the last evaluation epoch's transitions as a TensorDict replay buffer (read by irl/).
+  save_transitions: true
+
+hydra:
+  run:
+    dir: outputs/${exp}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${exp}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,2 @@
+# TorchRL CSVLogger: scalars under <run dir>/logs/<exp>/scalars/*.csv.
+backend: csv
