@@ -77,18 +77,24 @@ def summary(cfg, history, env_steps, wall_s) -> dict:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Run (or, with ``resume``, continue) one experiment into ``run_dir``; returns the summary."""
     check_config(cfg)
-    torch.set_num_threads(cfg.threads)
     if cfg.resume:
-        state = RunDir.load_checkpoint(cfg.resume)
+        state = RunDir.load_checkpoint(cfg.resume)   # clear error if there is none
         run_dir = Path(cfg.resume)
+        resume = cfg.resume
+        cfg = OmegaConf.load(run_dir / "config.yaml")  # a resumed run is the same experiment
+        cfg.resume = resume
+        torch.set_num_threads(cfg.threads)
         env, agent, history = state["env"], state["agent"], state["history"]
         env_steps, wall_prev = state["env_steps"], state["wall_s"]
     else:
+        torch.set_num_threads(cfg.threads)
         env, agent = build(cfg)
         history, env_steps, wall_prev = [], 0, 0.0
     out = RunDir(run_dir)
-    out.write_text("config.yaml", OmegaConf.to_yaml(cfg))
+    if not cfg.resume:
+        out.write_text("config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     out.write_text("graph.mmd", agent.to_mermaid())
     out.write_text("graph.dot", agent.to_dot())
     out.write_text("graph.txt", agent.describe() + "\n")

@@ -14,7 +14,7 @@ from pathlib import Path
 import cloudpickle
 import torch
 
-__all__ = ["RunDir", "CheckpointError"]
+__all__ = ["RunDir", "CheckpointError", "load_transitions"]
 
 CHECKPOINT = "checkpoints/last.pt"
 
@@ -141,3 +141,27 @@ class RunDir:
         shutil.rmtree(out, ignore_errors=True)
         os.replace(tmp, out)
         return out
+
+
+def load_transitions(path):
+    """Load a ``transitions/`` folder written by :meth:`RunDir.save_transitions` into a
+    ``TensorDictReplayBuffer`` sized to hold it; a missing, truncated or foreign folder raises a
+    ``ValueError`` saying which file is wrong."""
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    path = Path(path)
+    meta = path / "storage" / "storage_metadata.json"
+    if not (path / "buffer_metadata.json").is_file() or not meta.is_file():
+        raise ValueError(f"{path} is not a saved replay buffer (missing buffer_metadata.json or "
+                         f"storage/storage_metadata.json); point at the transitions/ folder of a run directory")
+    try:
+        n = int(json.loads(meta.read_text())["len"])
+    except (ValueError, KeyError) as err:
+        raise ValueError(f"{meta} is unreadable ({err}): the folder is truncated or was not written by train.py") from err
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(max(n, 1)))
+    try:
+        rb.loads(path)
+    except Exception as err:  # noqa: BLE001
+        raise ValueError(f"{path}: could not load the replay buffer ({type(err).__name__}: {err}); the folder is "
+                         f"truncated or foreign") from err
+    return rb

@@ -1,0 +1,110 @@
+"""train.py: every config composes and instantiates, smoke runs write their files, resume is exact,
+bad input gives one-line errors."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import train  # noqa: E402
+
+CONF = str(ROOT / "conf")
+EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
+TINY = ["runs=2", "envs_per_run=2", "trainer.epochs=1", "trainer.train_episodes=2", "trainer.eval_episodes=2",
+        "progress=false"]
+
+
+def cfg_for(overrides):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+@pytest.mark.parametrize("exp", EXPS)
+def test_every_experiment_composes_and_instantiates(exp):
+    cfg = cfg_for([f"+exp={exp}", "runs=2", "envs_per_run=2"])
+    env, agent = train.build(cfg)
+    assert list(env.batch_size) == [2, 2]
+    assert agent.describe().startswith("Evaluation order")
+
+
+@pytest.mark.parametrize("exp", EXPS)
+def test_smoke_run_writes_outputs(exp, tmp_path):
+    cfg = cfg_for([f"+exp={exp}", *TINY])
+    s = train.run(cfg, tmp_path)
+    for f in ("metrics.csv", "summary.json", "J.png", "L.png", "graph.mmd", "graph.dot", "checkpoints/last.pt",
+              "transitions/storage", "config.yaml"):
+        assert (tmp_path / f).exists(), f
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert {"run", "epoch", "J", "L"} <= set(rows[0])
+    assert sorted({(r["run"], r["epoch"]) for r in rows}) == [("0", "0"), ("0", "1"), ("1", "0"), ("1", "1")]
+    summ = json.loads((tmp_path / "summary.json").read_text())
+    assert {"exp", "runs", "epochs", "final", "wall_s", "env_steps", "env_steps_per_s"} <= set(summ)
+    assert set(summ["final"]) == {"J_mean", "J_std", "L_mean", "L_std"} and summ == s
+    # the saved transitions load back as a replay buffer
+    from hcgl_torchrl.runtime.outputs import load_transitions
+    rb = load_transitions(tmp_path / "transitions")
+    data = rb[:]
+    assert len(rb) > 0 and {"observation", "run", "env", "t"} <= set(data.keys())
+    assert int(data["run"].max()) == 1  # both runs are in it
+
+
+@pytest.mark.parametrize("override,key", [
+    ("trainer.train_episodes=-5", "trainer.train_episodes"), ("runs=0", "runs"),
+    ("trainer.eval_episodes=0", "trainer.eval_episodes"), ("dtype=float16", "dtype"),
+])
+def test_impossible_values(override, key, tmp_path):
+    with pytest.raises(ValueError, match=rf"config key `{key}` = .* is not allowed: expected"):
+        train.run(cfg_for(["+exp=smoke", override]), tmp_path)
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_resume_without_checkpoint(tmp_path):
+    from hcgl_torchrl.runtime.outputs import CheckpointError
+    with pytest.raises(CheckpointError, match=r"no checkpoint at .*checkpoints/last.pt"):
+        train.run(cfg_for(["+exp=smoke", f"resume={tmp_path}"]), tmp_path / "new")
+
+
+def _cli(args, cwd, **kw):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), HYDRA_FULL_ERROR="0")
+    return subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["+exp=no_such_exp"], "Could not find 'exp/no_such_exp'"),
+    (["+exp=smoke", "agent=no_such_agent"], "Could not find 'agent/no_such_agent'"),
+])
+def test_unknown_names_are_reported(args, needle, tmp_path):
+    out = _cli(args, tmp_path).communicate(timeout=120)[0]
+    assert needle in out and "Available options" in out
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_to_the_same_result(tmp_path):
+    args = ["+exp=smoke", "trainer.epochs=6", "trainer.train_episodes=3", "trainer.eval_episodes=3", "progress=false"]
+    full = tmp_path / "full"
+    p = _cli([*args, f"hydra.run.dir={full}"], tmp_path)
+    p.communicate(timeout=300)
+    part = tmp_path / "part"
+    p = _cli([*args, f"hydra.run.dir={part}"], tmp_path)
+    ck = part / "checkpoints" / "epoch_0002.pt"
+    t0 = time.time()
+    while not ck.exists() and p.poll() is None and time.time() - t0 < 300:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.communicate()
+    import torch
+    assert torch.load(part / "checkpoints/last.pt", weights_only=False)["epoch"] < 6, "run ended before the kill"
+    p = _cli([f"resume={part}", f"hydra.run.dir={tmp_path / 'resume_log'}"], tmp_path)
+    out = p.communicate(timeout=300)[0]
+    assert p.returncode == 0, out
+    assert (full / "metrics.csv").read_text() == (part / "metrics.csv").read_text()
