@@ -17,7 +17,7 @@ from torchrl.envs import TransformedEnv
 from .. import keys as K
 from ..blocks.base import Block
 from ..blocks.control import ControlBlock
-from .transforms import make_graph_transforms, make_primer_from_specs
+from .transforms import GraphEnvTransform, make_graph_transforms, make_primer_from_specs
 
 __all__ = ["CompiledGraph", "ActionInterface"]
 
@@ -103,13 +103,17 @@ class CompiledGraph(TensorDictSequential):
         """The ``TensorDictPrimer`` that declares and resets every carried key."""
         return make_primer_from_specs(self.carried_specs(), self.dtype)
 
-    def make_transforms(self):
-        """``Compose(InitTracker(), RewardInterface(), primer)``: what the env needs for this graph."""
+    def make_transforms(self, fused: bool = True):
+        """What the env needs for this graph: ``is_init``, the reward interface and the carried keys.
+        ``fused=True``: one :class:`GraphEnvTransform`; ``False``: the stock TorchRL pieces
+        ``Compose(InitTracker(), RewardInterface(), self.make_primer())`` (same values, slower)."""
+        if fused:
+            return GraphEnvTransform(self.carried_specs(), self.dtype)
         return make_graph_transforms(self.make_primer())
 
-    def wrap_env(self, env) -> TransformedEnv:
-        """``TransformedEnv(env, self.make_transforms())``."""
-        return TransformedEnv(env, self.make_transforms())
+    def wrap_env(self, env, fused: bool = True) -> TransformedEnv:
+        """``TransformedEnv(env, self.make_transforms(fused))``."""
+        return TransformedEnv(env, self.make_transforms(fused))
 
     # ------------------------------------------------------------------ learning
     def control_blocks(self) -> dict[str, ControlBlock]:

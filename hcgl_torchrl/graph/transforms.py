@@ -60,3 +60,64 @@ def make_primer_from_specs(carried: dict, dtype: torch.dtype) -> TensorDictPrime
 def make_graph_transforms(primer: TensorDictPrimer) -> Compose:
     """``InitTracker`` (``is_init`` opens every gate), the reward interface, then the primer."""
     return Compose(InitTracker(), RewardInterface(), primer)
+
+
+class GraphEnvTransform(Transform):
+    """``InitTracker`` + :class:`RewardInterface` + the graph's primer, fused into one transform.
+
+    Same keys and values as ``Compose(InitTracker(), RewardInterface(), make_primer_from_specs(...))``
+    (a test checks that both give identical rollouts), at a fraction of the per-step and per-reset
+    cost: TorchRL's generic transforms walk their specs on every call, which dominated the control
+    cycle of small graphs.  ``carried``: key -> (trailing shape, dtype or None, default).
+    """
+
+    def __init__(self, carried: dict, dtype: torch.dtype, reward_key="reward"):
+        super().__init__(in_keys=[reward_key], out_keys=[K.LAST_REWARD_KEY])
+        self.carried = {k: (tuple(s), dt or dtype, d) for k, (s, dt, d) in carried.items()}
+        self._template = None
+
+    def _defaults(self, batch_size, device):
+        if self._template is None or self._template.batch_size != batch_size:
+            from tensordict import TensorDict
+
+            t = TensorDict({}, batch_size=batch_size, device=device)
+            for key, (shape, dt, default) in self.carried.items():
+                t.set(key, torch.full((*batch_size, *shape), default, dtype=dt, device=device))
+            self._template = t
+        return self._template.clone()
+
+    def _reset(self, tensordict, tensordict_reset):
+        B = tensordict_reset.batch_size
+        device = tensordict_reset.device
+        reset = tensordict.get("_reset", None) if tensordict is not None else None
+        init = torch.ones((*B, 1), dtype=torch.bool, device=device) if reset is None else reset.reshape(*B, 1).clone()
+        tensordict_reset.set(K.IS_INIT_KEY, init)
+        rspec = self.parent.full_reward_spec[self.in_keys[0]]
+        tensordict_reset.set(self.out_keys[0], torch.zeros(rspec.shape, dtype=rspec.dtype, device=device))
+        tensordict_reset.update(self._defaults(B, device))
+        return tensordict_reset
+
+    def _step(self, tensordict, next_tensordict):
+        B = next_tensordict.batch_size
+        next_tensordict.set(K.IS_INIT_KEY, torch.zeros((*B, 1), dtype=torch.bool, device=next_tensordict.device))
+        next_tensordict.set(self.out_keys[0], next_tensordict.get(self.in_keys[0]))
+        for key in self.carried:  # a key the policy did not write is carried unchanged
+            if key not in next_tensordict.keys(True, True):
+                next_tensordict.set(key, tensordict.get(key))
+        return next_tensordict
+
+    def transform_observation_spec(self, observation_spec):
+        B = observation_spec.shape
+        device = observation_spec.device
+        observation_spec[K.IS_INIT_KEY] = Categorical(2, shape=(*B, 1), dtype=torch.bool, device=device)
+        rspec = self.parent.full_reward_spec[self.in_keys[0]]
+        observation_spec[self.out_keys[0]] = Unbounded(shape=rspec.shape, dtype=rspec.dtype, device=device)
+        for key, (shape, dt, _) in self.carried.items():
+            if dt == torch.bool:
+                observation_spec[key] = Categorical(2, shape=(*B, *shape), dtype=torch.bool, device=device)
+            else:
+                observation_spec[key] = Unbounded(shape=(*B, *shape), dtype=dt, device=device)
+        return observation_spec
+
+    def forward(self, tensordict):
+        return tensordict

@@ -122,3 +122,19 @@ def test_batched_equals_unbatched(tiny_env):
                 if key[0] == "collector":
                     continue
                 torch.testing.assert_close(big[key][i, j], one[key][0], msg=f"{key} differs at env {(i, j)}")
+
+
+def test_fused_transform_equals_stock_torchrl_transforms(tiny_env):
+    """GraphEnvTransform gives the same rollout as InitTracker + RewardInterface + TensorDictPrimer."""
+    from torchrl.envs.utils import check_env_specs
+
+    pol = two_level().compile(state_dim=1, action_dim=1)
+    env = tiny_env(torch.tensor([0.0, 3.0, 5.0]), terminate_at=8, horizon=6)
+    fused, stock = pol.wrap_env(env, fused=True), pol.wrap_env(env, fused=False)
+    check_env_specs(fused)
+    check_env_specs(stock)
+    a = fused.rollout(20, pol, break_when_any_done=False)
+    b = stock.rollout(20, pol, break_when_any_done=False)
+    assert set(a.keys(True, True)) == set(b.keys(True, True))
+    for key in a.keys(True, True):
+        torch.testing.assert_close(a[key], b[key], msg=str(key))
