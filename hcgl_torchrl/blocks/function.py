@@ -19,7 +19,8 @@ class FunctionBlock(Block):
             inputs (the thesis's block state); with ``split_inputs=True`` it receives one tensor per
             data edge, in edge order (``fn(state, setpoint)`` reads better for error blocks).
         out_dim: size of the output; inferred by a dry run on zeros when omitted.
-        in_dim: expected size of the concatenated input; an ``nn.Linear`` declares it itself.
+        in_dim: expected size of the concatenated input; an ``nn.Linear`` or a module with an
+            integer ``in_dim`` attribute (the feature modules) declares it itself.
 
     Inside a selector chain the block holds its last output where the chain is not active.
     """
@@ -30,6 +31,8 @@ class FunctionBlock(Block):
                  split_inputs: bool = False):
         if in_dim is None and isinstance(fn, torch.nn.Linear):
             in_dim = fn.in_features
+        if in_dim is None and isinstance(getattr(fn, "in_dim", None), int):
+            in_dim = fn.in_dim  # feature modules declare their input size
         super().__init__(in_dim=in_dim, out_dim=out_dim)
         if not callable(fn):
             raise TypeError(f"FunctionBlock: fn must be callable, got {type(fn).__name__}")
