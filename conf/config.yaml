@@ -3,6 +3,7 @@
 defaults:
   - env: ship_steering_small
   - agent: ship_steering_fixed
+  - learner: gpomdp
   - logger: csv
   - _self_
 

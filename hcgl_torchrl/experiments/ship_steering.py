@@ -84,3 +84,35 @@ def fixed_agent(runs: int = 1, seed: int = 0, mu=(75.0, 75.0), sigma=(40.0, 40.0
                 **_) -> ControlGraph:
     """Fig. 4.1 with fixed policies and no learners (benchmarks, smoke runs)."""
     return ship_steering_graph(FixedSetPoint(mu, sigma, seed=seed), FixedProportional(k))
+
+
+def _heading_error(e: torch.Tensor) -> torch.Tensor:
+    return e[..., 0:1]
+
+
+def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: dict | None = None,
+               gamma: float = 0.99) -> ControlGraph:
+    """The HCGL agent of thesis §4.3.1 on Fig. 4.1 (settings of REFERENCE §3 "Ship small").
+
+    C_H: GPOMDP on a constant-mean diagonal Gaussian set-point policy (mean and std learned, from
+    mu and sigma), adaptive step
+    ``eps``, fit every ``fit_every`` of its episodes, its own gamma 1 (R_gamma already discounts).
+    C_L: PGPE on ``u = |k| * heading error`` with ``k ~ N(mu, sigma^2)`` per induced episode,
+    adaptive step ``eps``, fit every ``fit_every`` induced episodes of ``horizon`` steps or until
+    within ``close`` metres of the set-point; its episodic returns discounted with ``gamma``.
+    """
+    from ..learners import GPOMDP, PGPE, AdaptiveStep
+    from ..policies import (BlackBoxPolicy, DiagonalGaussianDistribution, DiagonalGaussianPolicy, ProportionalPolicy,
+                            constant_feature)
+
+    h = {"mu": [75.0, 75.0], "sigma": [40.0, 40.0], "eps": 10.0, "fit_every": 20, **(high or {})}
+    lo = {"mu": 0.0, "sigma": 1e-3, "eps": 5e-4, "fit_every": 10, "horizon": 100, "close": 0.2, **(low or {})}
+    # constant mean (a linear policy on the constant feature) and learned diagonal std, as the original
+    high_policy = DiagonalGaussianPolicy(4, 2, std=h["sigma"], n_runs=runs, features=constant_feature, n_features=1,
+                                         weights=torch.as_tensor(h["mu"], dtype=torch.float64).unsqueeze(0), seed=seed)
+    high_learner = GPOMDP(high_policy, n_episodes=h["fit_every"], step=AdaptiveStep(h["eps"]), gamma=1.0)
+    dist = DiagonalGaussianDistribution([lo["mu"]], [lo["sigma"]], n_runs=runs, seed=seed + 7919)
+    low_policy = BlackBoxPolicy(ProportionalPolicy(2, 1, n_runs=runs, features=_heading_error, n_features=1), dist)
+    low_learner = PGPE(dist, n_episodes=lo["fit_every"], step=AdaptiveStep(lo["eps"]), gamma=gamma)
+    return ship_steering_graph(high_policy, low_policy, high_learner, low_learner, gamma=gamma,
+                               low_horizon=lo["horizon"], close=lo["close"])

@@ -1,0 +1,8 @@
+# GPOMDP, Gaussian policy linear in the features (thesis §4.3.1 flat baseline).
+name: gpomdp
+# Initial standard deviation of the Gaussian policy.
+sigma: 0.1
+# Adaptive step bound (§3.9.1).
+eps: 1.0e-5
+# Update every this many episodes.
+fit_every: 40
