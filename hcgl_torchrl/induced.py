@@ -84,7 +84,8 @@ class InducedEnvironment:
             "x": batch.get(K.record_key(nm, "in")),
             "a": batch.get(K.out_key(nm)),
             "dec": batch.get(K.record_key(nm, "decision"))[..., 0],
-            "end": batch.get(K.nxt(K.alarm_key(nm)))[..., 0],
+            "end": (batch.get(K.nxt(K.alarm_key(nm)))[..., 0] if b.raises_alarm else
+                    torch.zeros(batch.batch_size, dtype=torch.bool, device=batch.device)),
             "rew": batch.get(b.reward_key),
             "done": batch.get(("next", "done"))[..., 0],
             "terminated": batch.get(("next", "terminated"))[..., 0],

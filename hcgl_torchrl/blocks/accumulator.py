@@ -36,7 +36,7 @@ class RewardAccumulator(Block):
         self.mode, self.gamma = mode, float(gamma)
 
     def carried(self):
-        return {"sum": Carried((1,)), "steps": Carried((1,), torch.int64), "discount": Carried((1,), None, 1.0)}
+        return {"sum": Carried((1,)), "steps": Carried((1,), torch.int64)}
 
     def extra_out_keys(self):
         return [K.record_key(self.name, "steps")]
@@ -44,12 +44,12 @@ class RewardAccumulator(Block):
     def forward(self, td):
         r = self._inputs(td)
         s_old, n_old = td.get(self.carried_key("sum")), td.get(self.carried_key("steps"))
-        d_old = td.get(self.carried_key("discount"))
         init = td.get(K.IS_INIT_KEY)
         # the first cycle of an episode carries no reward: start from zero there
         s_prev = torch.where(init, torch.zeros_like(s_old), s_old)
         n_prev = torch.where(init, torch.zeros_like(n_old), n_old)
-        d_prev = torch.where(init, torch.ones_like(d_old), d_old)
+        gamma = self.gamma if self.mode == "discounted" else 1.0
+        d_prev = gamma ** n_prev.to(s_old.dtype)  # gamma^(steps since the decision)
         counted = ~init
         s = s_prev + torch.where(counted, d_prev * r, torch.zeros_like(r))
         n = n_prev + counted.long()
@@ -61,10 +61,8 @@ class RewardAccumulator(Block):
         alarm = self._alarm_in(td)
         if alarm is not None and not self._terminal(td):
             reset = reset | alarm
-        gamma = self.gamma if self.mode == "discounted" else 1.0
         self._set_carried(td, "sum", torch.where(reset, torch.zeros_like(s), s), old=s_old)
         self._set_carried(td, "steps", torch.where(reset, torch.zeros_like(n), n), old=n_old)
-        self._set_carried(td, "discount", torch.where(reset, torch.ones_like(d_prev), d_prev * gamma), old=d_old)
         td.set(K.out_key(self.name), out)
         td.set(K.record_key(self.name, "steps"), n)
         return td

@@ -58,7 +58,6 @@ class ControlBlock(Block):
     """
 
     kind = "control"
-    raises_alarm = True
 
     def __init__(self, policy: Callable, learner: Learner | None = None, horizon: int | None = None,
                  absorbing: Callable | None = None, gamma: float = 1.0, out_dim: int | None = None,
@@ -78,11 +77,24 @@ class ControlBlock(Block):
         self._stateful = hasattr(policy, "act") and hasattr(policy, "begin_episode")
 
     # ------------------------------------------------------------------ wiring
+    @property
+    def raises_alarm(self) -> bool:
+        """Only a block with local termination (a horizon or an absorbing predicate) ends induced
+        episodes of its own, so only such a block raises (and carries) an alarm."""
+        return self.horizon is not None or self.absorbing is not None
+
+    @property
+    def _counts(self) -> bool:
+        """Whether the block carries ``n`` (transitions in the current induced episode)."""
+        return self.raises_alarm or self._stateful
+
     def policy_carried(self) -> dict[str, Carried]:
         return dict(self.policy.carried()) if self._stateful else {}
 
     def carried(self):
-        c = {"out": Carried((self.out_dim,)), "n": Carried((1,), torch.int64)}
+        c = {"out": Carried((self.out_dim,))}
+        if self._counts:
+            c["n"] = Carried((1,), torch.int64)
         c.update({f"policy/{k}": v for k, v in self.policy_carried().items()})
         return c
 
@@ -122,15 +134,16 @@ class ControlBlock(Block):
         active = self._active(td)
         if active is not None:
             decision = decision & active
-        n_old = td.get(self.carried_key("n"))
-        n_prev = torch.where(reset, torch.zeros_like(n_old), n_old)
-        end = torch.zeros_like(decision)
-        if self.horizon is not None:
-            end = n_prev >= self.horizon
-        if self.absorbing is not None:
-            end = end | self.absorbing(x).reshape(decision.shape).to(torch.bool)
-        end = end & decision
-        begin = decision & (n_prev == 0)
+        if self._counts:
+            n_old = td.get(self.carried_key("n"))
+            n_prev = torch.where(reset, torch.zeros_like(n_old), n_old)
+            end = torch.zeros_like(decision)
+            if self.horizon is not None:
+                end = n_prev >= self.horizon
+            if self.absorbing is not None:
+                end = end | self.absorbing(x).reshape(decision.shape).to(torch.bool)
+            end = end & decision
+            begin = decision & (n_prev == 0)
         if self._stateful:
             st_old = {k: td.get(key) for k, key in self.policy_state_keys().items()}
             st = self.policy.begin_episode(dict(st_old), begin)
@@ -140,10 +153,12 @@ class ControlBlock(Block):
         else:
             action = self.policy(x)
         out = torch.where(decision, action, held)
-        n_new = torch.where(decision, torch.where(end, torch.zeros_like(n_prev), n_prev + 1), n_prev)
         self._set_carried(td, "out", out, old=held)
-        self._set_carried(td, "n", n_new, old=n_old)
+        if self._counts:
+            n_new = torch.where(decision, torch.where(end, torch.zeros_like(n_prev), n_prev + 1), n_prev)
+            self._set_carried(td, "n", n_new, old=n_old)
         td.set(K.out_key(self.name), out)
         td.set(K.record_key(self.name, "decision"), decision)
-        td.set(K.nxt(K.alarm_key(self.name)), end)
+        if self.raises_alarm:
+            td.set(K.nxt(K.alarm_key(self.name)), end)
         return td

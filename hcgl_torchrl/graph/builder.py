@@ -135,8 +135,9 @@ class ControlGraph:
             if e.kind == "alarm":
                 src = self.blocks.get(e.src)
                 if src is None or not src.raises_alarm:
-                    raise EdgeError(f"{e}: {e.src!r} raises no alarm (only control blocks do); connect an "
-                                    f"alarm from a ControlBlock")
+                    raise EdgeError(f"{e}: {e.src!r} raises no alarm (only control blocks with a horizon or "
+                                    f"an absorbing predicate end induced episodes); connect an alarm from such a "
+                                    f"ControlBlock")
             if e.kind == "reward":
                 if not isinstance(self.blocks.get(e.dst), ControlBlock):
                     raise EdgeError(f"{e}: only control blocks take a reward; use a data edge into "
