@@ -28,3 +28,18 @@ def test_returns_across_batches():
     assert J.tolist() == pytest.approx([(3.0 + 8) / 2, (1.9375 + 3) / 2]) and L.tolist() == [2.0, 3.0]
     with pytest.raises(RuntimeError, match="fewer than 5"):
         tr.summary(5)
+
+
+def test_overlay_reads_curves(tmp_path):
+    from hcgl_torchrl.runtime.overlay import overlay, read_curve
+
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "metrics.csv").write_text("run,epoch,J,L\n0,0,-10,5\n1,0,-20,7\n0,1,-4,5\n1,1,-6,5\n")
+    epochs, mean, half = read_curve(d)
+    assert epochs == [0, 1] and mean == [-15.0, -5.0]
+    assert half[0] == pytest.approx(1.96 * (50 ** 0.5) / 2 ** 0.5)   # sd of (-10, -20) = sqrt(50)
+    with pytest.raises(ValueError, match="no column 'X'"):
+        read_curve(d, "X")
+    out = overlay([d, d], tmp_path / "o.png", labels=["a", "b"])
+    assert (tmp_path / "o.png").stat().st_size > 1000

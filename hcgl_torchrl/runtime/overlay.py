@@ -1,0 +1,83 @@
+"""Overlay the learning curves of several run directories (like thesis Fig. 4.2).
+
+    python -m hcgl_torchrl.runtime.overlay outputs/ship_steering_small/<ts> outputs/..._flat_reps/<ts> \
+        --metric J --out docs/figures/ship_small_J.png
+
+Each directory's ``metrics.csv`` gives one curve (mean over runs, 95% band); its ``summary.json``
+``exp`` names it unless ``--labels`` are given.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+__all__ = ["read_curve", "overlay", "main"]
+
+
+def read_curve(run_dir, metric: str = "J"):
+    """``(epochs, mean, half_width_95)`` of ``metric`` over runs, from ``run_dir/metrics.csv``."""
+    path = Path(run_dir) / "metrics.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run_dir}: no metrics.csv; give the run directory of a train.py run")
+    by_epoch = defaultdict(list)
+    with open(path) as f:
+        rows = csv.DictReader(f)
+        if metric not in (rows.fieldnames or []):
+            raise ValueError(f"{path}: no column {metric!r}; columns are {rows.fieldnames}")
+        for row in rows:
+            by_epoch[int(row["epoch"])].append(float(row[metric]))
+    epochs = sorted(by_epoch)
+    mean, half = [], []
+    for e in epochs:
+        v = by_epoch[e]
+        m = sum(v) / len(v)
+        sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
+        mean.append(m)
+        half.append(1.96 * sd / math.sqrt(len(v)))
+    return epochs, mean, half
+
+
+def overlay(run_dirs, out, metric="J", labels=None, title=None):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    for i, d in enumerate(run_dirs):
+        epochs, mean, half = read_curve(d, metric)
+        label = labels[i] if labels else json.loads((Path(d) / "summary.json").read_text()).get("exp", str(d)) \
+            if (Path(d) / "summary.json").is_file() else str(d)
+        ax.plot(epochs, mean, label=label, lw=1.5)
+        ax.fill_between(epochs, [m - h for m, h in zip(mean, half)], [m + h for m, h in zip(mean, half)], alpha=0.2)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel(metric)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description="Overlay learning curves of train.py run directories.")
+    p.add_argument("run_dirs", nargs="+")
+    p.add_argument("--metric", default="J", help="a metrics.csv column (J, L, or a learner statistic)")
+    p.add_argument("--labels", nargs="*", default=None)
+    p.add_argument("--title", default=None)
+    p.add_argument("--out", required=True, help="PNG file to write")
+    a = p.parse_args(argv)
+    if a.labels and len(a.labels) != len(a.run_dirs):
+        p.error(f"--labels: give one label per run directory ({len(a.run_dirs)}), got {len(a.labels)}")
+    print(overlay(a.run_dirs, a.out, a.metric, a.labels, a.title))
+
+
+if __name__ == "__main__":
+    main()
