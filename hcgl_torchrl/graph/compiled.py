@@ -131,8 +131,12 @@ class CompiledGraph(TensorDictSequential):
 
     def reset_induced(self) -> None:
         """Forget unfinished induced transitions (call when data stops being contiguous, e.g.
-        between training and evaluation phases)."""
+        between training and evaluation phases); learners drop their unfinished episodes too."""
         self._extractors = None
+        for b in self.control_blocks().values():
+            drop = getattr(b.learner, "drop_incomplete", None)
+            if drop is not None:
+                drop()
 
     def learn(self, batch: TensorDictBase) -> dict:
         """Extract every block's induced data and pass it to the learners that are learning

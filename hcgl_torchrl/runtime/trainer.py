@@ -113,17 +113,19 @@ class Trainer:
 
 
 def _merge_stats(stats: dict) -> dict:
-    """Average each learner statistic over the updates of the epoch (per run when it is a tensor)."""
+    """Average each learner statistic over the updates of the epoch, per run when it is an ``[R]``
+    tensor (NaN entries, i.e. runs not updated in that call, are skipped); ``updated`` becomes the
+    number of updates."""
     out = {}
     for blk, items in stats.items():
         keys = {k for s in items for k in s}
         merged = {}
-        for k in keys:
-            vals = [s[k] for s in items if k in s]
-            vals = [v if torch.is_tensor(v) else torch.tensor(float(v)) for v in vals]
+        for k in sorted(keys):
+            vals = [v if torch.is_tensor(v) else torch.tensor(float(v)) for v in (s[k] for s in items if k in s)]
             try:
-                merged[k] = torch.stack([v.to(torch.float64) for v in vals]).mean(0)
+                stacked = torch.stack([v.to(torch.float64) for v in vals])
             except RuntimeError:
-                merged[k] = torch.tensor([float(v.mean()) for v in vals]).mean()
+                stacked = torch.tensor([float(v.to(torch.float64).nanmean()) for v in vals])
+            merged["n_updates" if k == "updated" else k] = stacked.sum(0) if k == "updated" else stacked.nanmean(0)
         out[blk] = merged
     return out

@@ -126,3 +126,22 @@ def test_learn_feeds_learners_only_when_learning(tiny_env):
     pol.eval()
     pol.learn(tenv.rollout(7, pol, break_when_any_done=False))
     assert len(rec_h.seen) == 2
+
+
+def test_reset_induced_drops_learners_unfinished_episodes(tiny_env):
+    """Episode ids restart with fresh extractors: stale partial episodes must not mix with new ones."""
+    from hcgl_torchrl.learners import GPOMDP, FixedStep
+    from hcgl_torchrl.policies import GaussianPolicy
+
+    g = graph()
+    pol_h = GaussianPolicy(1, 1, std=1.0, n_runs=1, seed=0)
+    g.blocks["C_H"].policy = pol_h
+    g.blocks["C_H"].learner = GPOMDP(pol_h, n_episodes=5, step=FixedStep(0.0))
+    env = tiny_env([[0.0]], horizon=7)  # [R, E] = [1, 1]
+    pol = g.compile(env=env)
+    tenv = pol.wrap_env(env)
+    pol.learn(tenv.rollout(12, pol, break_when_any_done=False))   # one episode done, one half-way
+    buf = pol.block("C_H").learner.buffer
+    assert buf.counts().tolist() == [1] and buf.n_transitions == 3 + 1
+    pol.reset_induced()
+    assert buf.counts().tolist() == [1] and buf.n_transitions == 3   # only the complete episode's
