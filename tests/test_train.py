@@ -82,6 +82,7 @@ def _cli(args, cwd, **kw):
 @pytest.mark.parametrize("args,needle", [
     (["+exp=no_such_exp"], "Could not find 'exp/no_such_exp'"),
     (["+exp=smoke", "agent=no_such_agent"], "Could not find 'agent/no_such_agent'"),
+    (["+exp=ship_steering_small_flat", "learner=gpomdpp"], "Could not find 'learner/gpomdpp'"),
 ])
 def test_unknown_names_are_reported(args, needle, tmp_path):
     out = _cli(args, tmp_path).communicate(timeout=120)[0]
@@ -108,3 +109,15 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     out = p.communicate(timeout=300)[0]
     assert p.returncode == 0, out
     assert (full / "metrics.csv").read_text() == (part / "metrics.csv").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("launcher", [[], ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]])
+def test_multirun_sequential_and_joblib(launcher, tmp_path):
+    """-m over two seeds: one run directory each; the same seed gives the same result in any launcher."""
+    p = _cli(["-m", "+exp=smoke", "seed=0,1", "progress=false", *launcher, f"hydra.sweep.dir={tmp_path}"], tmp_path)
+    out = p.communicate(timeout=300)[0]
+    assert p.returncode == 0, out
+    finals = [json.loads((tmp_path / str(i) / "summary.json").read_text())["final"]["J_mean"] for i in (0, 1)]
+    ref = train.run(cfg_for(["+exp=smoke", "seed=1", "progress=false"]), tmp_path / "ref")
+    assert finals[1] == pytest.approx(ref["final"]["J_mean"], rel=1e-12) and finals[0] != finals[1]

@@ -5,7 +5,7 @@ defaults:
   - override /agent: ship_steering_flat
 exp: ship_steering_small_flat_${learner.name}
 runs: 20
-envs_per_run: 10
+envs_per_run: 20
 trainer:
   epochs: 25
   train_episodes: 200
