@@ -13,11 +13,10 @@ import argparse
 import json
 import time
 
-import numpy as np
-import scipy.linalg
 import torch
 
-from envs import LQREnv
+from envs.lqr import LQREnv, linear_policy_return
+from envs.lqr import riccati_gain as lqr_riccati_gain
 from hcgl_torchrl.learners import GPOMDP, AdaptiveStep, EpisodeRunner
 from hcgl_torchrl.policies import GaussianPolicy
 
@@ -25,21 +24,14 @@ GAMMA, HORIZON, X0 = 0.9, 50, 10.0
 
 
 def riccati_gain(dim: int = 2, gamma: float = GAMMA) -> torch.Tensor:
-    """``K`` of the optimal ``u = -K x`` for A = B = Q = R = I (discounted DARE)."""
-    I = np.eye(dim)
-    P = scipy.linalg.solve_discrete_are(np.sqrt(gamma) * I, np.sqrt(gamma) * I, I, I)
-    return torch.as_tensor(gamma * np.linalg.solve(I + gamma * P, P))
+    """``K`` of the optimal ``u = -K x`` for A = B = Q = R = I."""
+    eye = torch.eye(dim, dtype=torch.float64)
+    return lqr_riccati_gain(eye, eye, eye, eye, gamma)
 
 
 def exact_J(M: torch.Tensor, horizon: int = HORIZON, gamma: float = GAMMA) -> torch.Tensor:
     """Return of the deterministic ``u = M x`` (``M [..., d, d]``) from x0 = (10, ..., 10)."""
-    x = torch.full((*M.shape[:-2], M.shape[-1]), X0, dtype=M.dtype)
-    J = torch.zeros(M.shape[:-2], dtype=M.dtype)
-    for t in range(horizon):
-        u = torch.einsum("...ij,...j->...i", M, x)
-        J = J - gamma ** t * ((x * x).sum(-1) + (u * u).sum(-1))
-        x = x + u
-    return J
+    return linear_policy_return(M, X0, horizon, gamma)
 
 
 def run(R: int, iterations: int = 30, episodes: int = 100, seed: int = 0) -> dict:

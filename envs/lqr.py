@@ -17,7 +17,7 @@ import torch
 
 from ._base import BatchedEnv
 
-__all__ = ["LQRParams", "LQREnv", "lqr_irl_matrices"]
+__all__ = ["LQRParams", "LQREnv", "lqr_irl_matrices", "riccati_gain", "linear_policy_return"]
 
 
 def lqr_irl_matrices(dim: int, omega: Sequence[float] | None = None, dtype=torch.float64):
@@ -100,3 +100,31 @@ class LQREnv(BatchedEnv):
         Qk, Rk = lqr_irl_matrices(self.params.dim, dtype=x.dtype)
         return -(torch.einsum("...i,kij,...j->...k", x, Qk.to(x.device), x)
                  + torch.einsum("...i,kij,...j->...k", u, Rk.to(u.device), u))
+
+
+def riccati_gain(A, B, Q, R, gamma: float) -> torch.Tensor:
+    """Optimal stationary gain ``K`` of ``u = -K x`` for the discounted LQR (discounted DARE,
+    solved by scipy on ``sqrt(gamma) A``, ``sqrt(gamma) B``)."""
+    import numpy as np
+    import scipy.linalg
+
+    A, B, Q, R = (np.asarray(torch.as_tensor(m, dtype=torch.float64)) for m in (A, B, Q, R))
+    g = np.sqrt(gamma)
+    P = scipy.linalg.solve_discrete_are(g * A, g * B, Q, R)
+    return torch.as_tensor(gamma * np.linalg.solve(R + gamma * B.T @ P @ B, B.T @ P @ A))
+
+
+def linear_policy_return(M: torch.Tensor, x0: float = 10.0, horizon: int = 50, gamma: float = 0.9,
+                         A=None, B=None, Q=None, R=None) -> torch.Tensor:
+    """Exact return of the deterministic ``u = M x`` (``M [..., d_u, d]``, autograd-able) from
+    ``x0`` in every coordinate (identities by default); ``[...]``."""
+    d = M.shape[-1]
+    eye = torch.eye(d, dtype=M.dtype)
+    A, B, Q, R = (eye if m is None else torch.as_tensor(m, dtype=M.dtype) for m in (A, B, Q, R))
+    x = torch.full((*M.shape[:-2], d), x0, dtype=M.dtype)
+    J = torch.zeros(M.shape[:-2], dtype=M.dtype)
+    for t in range(horizon):
+        u = torch.einsum("...ij,...j->...i", M, x)
+        J = J - gamma ** t * (torch.einsum("...i,ij,...j->...", x, Q, x) + torch.einsum("...i,ij,...j->...", u, R, u))
+        x = x @ A.T + u @ B.T
+    return J

@@ -145,7 +145,12 @@ class CompiledGraph(TensorDictSequential):
         for n, data in self.induced(batch).items():
             b = self.blocks[n]
             if b.learning:
-                s = b.learner.observe(data)
+                try:
+                    s = b.learner.observe(data)
+                except Exception as err:
+                    if hasattr(err, "add_note"):  # name the block whatever the learner says
+                        err.add_note(f"raised by the learner {type(b.learner).__name__} of control block {n!r}")
+                    raise
                 if s:
                     stats[n] = s
         return stats

@@ -74,3 +74,18 @@ def test_bad_input():
         LQREnv([1], start="random")
     with pytest.raises(ValueError, match="omega must have shape"):
         lqr_irl_matrices(2, [1.0, 0.0, 0.0])
+
+
+def test_riccati_gain_and_exact_return():
+    """The Riccati gain is optimal: its exact infinite-horizon return beats perturbed gains, and the
+    rollout-free return of a linear policy equals the Lyapunov closed form."""
+    from envs.lqr import linear_policy_return, riccati_gain
+
+    A = np.array([[1.0, 0.1], [0.0, 1.0]]); B = np.array([[0.0], [0.5]]); Q = np.eye(2); R = np.eye(1) * 0.3
+    K = riccati_gain(A, B, Q, R, 0.9).numpy()
+    expected = _closed_form_return(A, B, Q, R, K, np.full(2, 10.0), 0.9, 400)
+    got = float(linear_policy_return(torch.as_tensor(-K), 10.0, 400, 0.9, A, B, Q, R))
+    assert got == pytest.approx(expected, rel=1e-9)
+    for dK in ([[0.05, 0.0]], [[0.0, -0.05]], [[-0.03, 0.02]]):
+        worse = float(linear_policy_return(torch.as_tensor(-(K + np.array(dK))), 10.0, 400, 0.9, A, B, Q, R))
+        assert worse < got

@@ -4,6 +4,9 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
+from envs.lqr import linear_policy_return
+from envs.lqr import riccati_gain as lqr_riccati_gain
 import scipy.linalg
 import torch
 from tensordict import TensorDict
@@ -54,20 +57,13 @@ def lqr_moments(W, std, T, gamma=0.9, x0=10.0, dim=2):
 
 def lqr_return_det(W, T=50, gamma=0.9, x0=10.0):
     """Return of the deterministic ``u = W' x`` (``W [..., d, d]``, autograd-able) from ``x0``."""
-    x = torch.full((*W.shape[:-2], W.shape[-1]), x0, dtype=W.dtype)
-    J = torch.zeros(W.shape[:-2], dtype=W.dtype)
-    for t in range(T):
-        u = torch.einsum("...i,...ij->...j", x, W)
-        J = J - gamma ** t * ((x * x).sum(-1) + (u * u).sum(-1))
-        x = x + u
-    return J
+    return linear_policy_return(W.transpose(-1, -2), x0, T, gamma)
 
 
 def riccati_gain(gamma=0.9, dim=2):
     """Optimal stationary gain ``K`` (``u = -K x``) of the discounted LQR with A = B = Q = R = I."""
-    I = np.eye(dim)
-    P = scipy.linalg.solve_discrete_are(np.sqrt(gamma) * I, np.sqrt(gamma) * I, I, I)
-    return torch.as_tensor(gamma * np.linalg.solve(I + gamma * P, P))
+    eye = torch.eye(dim, dtype=torch.float64)
+    return lqr_riccati_gain(eye, eye, eye, eye, gamma)
 
 
 @pytest.fixture

@@ -1,0 +1,9 @@
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))   # value_helpers
+
+
