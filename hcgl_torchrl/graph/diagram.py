@@ -40,23 +40,27 @@ def _all_edges(graph):
     return [(e.kind, e.src, e.dst) for e in graph.edges] + _implicit_edges(graph)
 
 
+def _top_level(graph):
+    """``(name, block, members)`` of every block outside selector chains; ``members`` lists the
+    blocks of a selector's chains (``None`` for other blocks)."""
+    in_chain = {b for cs in _chains(graph).values() for c in cs for b in c}
+    for n, b in graph.blocks.items():
+        if n not in in_chain:
+            yield n, b, ([bn for chain in b.chains for bn in chain] if isinstance(b, SelectorBlock) else None)
+
+
 def to_mermaid(graph) -> str:
     lines = ["flowchart LR", "  subgraph environment [Environment]"]
     for i in K.INTERFACES:
         lines.append(f"    {_node_id(i)}([{_IFACE_LABEL[i]}])")
     lines.append("  end")
-    in_chain = {b for cs in _chains(graph).values() for c in cs for b in c}
-    for n, b in graph.blocks.items():
-        if n in in_chain:
-            continue
-        if isinstance(b, SelectorBlock):
-            lines.append(f"  subgraph {_node_id(n)} [{n}: selector]")
-            for c, chain in enumerate(b.chains):
-                for bn in chain:
-                    lines.append(f"    {_node_id(bn)}[\"{bn}<br/><i>{graph.blocks[bn].kind}</i>\"]")
-            lines.append("  end")
-        else:
+    for n, b, members in _top_level(graph):
+        if members is None:
             lines.append(f"  {_node_id(n)}[\"{n}<br/><i>{b.kind}</i>\"]")
+            continue
+        lines.append(f"  subgraph {_node_id(n)} [{n}: selector]")
+        lines += [f"    {_node_id(bn)}[\"{bn}<br/><i>{graph.blocks[bn].kind}</i>\"]" for bn in members]
+        lines.append("  end")
     styles = []
     for i, (kind, s, d) in enumerate(_all_edges(graph)):
         arrow = "-->" if kind == "data" else "-.->"
@@ -73,19 +77,14 @@ def to_dot(graph) -> str:
     for i in K.INTERFACES:
         lines.append(f'    {_node_id(i)} [label="{_IFACE_LABEL[i]}", shape=ellipse];')
     lines.append("  }")
-    in_chain = {b for cs in _chains(graph).values() for c in cs for b in c}
-    for n, b in graph.blocks.items():
-        if n in in_chain:
-            continue
-        if isinstance(b, SelectorBlock):
-            lines += [f"  subgraph cluster_{_node_id(n)} {{", f'    label="{n}: selector";',
-                      f'    {_node_id(n)} [label="{n}", shape=point];']
-            for chain in b.chains:
-                for bn in chain:
-                    lines.append(f'    {_node_id(bn)} [label="{bn}\\n({graph.blocks[bn].kind})"];')
-            lines.append("  }")
-        else:
+    for n, b, members in _top_level(graph):
+        if members is None:
             lines.append(f'  {_node_id(n)} [label="{n}\\n({b.kind})"];')
+            continue
+        lines += [f"  subgraph cluster_{_node_id(n)} {{", f'    label="{n}: selector";',
+                  f'    {_node_id(n)} [label="{n}", shape=point];']
+        lines += [f'    {_node_id(bn)} [label="{bn}\\n({graph.blocks[bn].kind})"];' for bn in members]
+        lines.append("  }")
     for kind, s, d in _all_edges(graph):
         extra = "" if kind == "data" else f', label="{kind}"'
         cls = f', class="{kind}"'

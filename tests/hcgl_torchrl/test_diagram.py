@@ -55,3 +55,21 @@ def test_phi_errors_by_hand():
     # ship at (0, 0) heading pi/2 (east); set-point (10, 10): desired heading atan2(10, 10) = pi/4
     e = ship_errors(torch.tensor([[0.0, 0.0, math.pi / 2, 0.0]]), torch.tensor([[10.0, 10.0]]))
     torch.testing.assert_close(e, torch.tensor([[-math.pi / 4, math.sqrt(200.0)]]))
+
+
+def test_selector_drawn_as_a_box_holding_its_chains():
+    from hcgl_torchrl import ACTION, STATE, ControlBlock, ControlGraph, FunctionBlock, SelectorBlock
+
+    g = ControlGraph()
+    g.add("idx", FunctionBlock(lambda x: (x >= 3).float()))
+    g.add("C_a", ControlBlock(lambda s: s, horizon=2)).add("C_b", ControlBlock(lambda s: -s, horizon=2))
+    g.add("sel", SelectorBlock([["C_a"], ["C_b"]]))
+    g.data(STATE, "idx").data("idx", "sel").data(STATE, "sel").data("sel", ACTION)
+    pol = g.compile(state_dim=1, action_dim=1)
+    dot, mm = pol.to_dot(), pol.to_mermaid()
+    cluster = dot[dot.index("subgraph cluster_b_sel"):]
+    cluster = cluster[:cluster.index("}")]
+    assert "b_C_a [" in cluster and "b_C_b [" in cluster and "b_idx" not in cluster
+    assert "b_sel -> b_C_a" in dot and "b_C_b -> b_sel" in dot
+    sub = mm[mm.index("subgraph b_sel"):]
+    assert sub.index("b_C_a[") < sub.index("end") and sub.index("b_C_b[") < sub.index("end")
