@@ -71,6 +71,9 @@ class RunDir:
     def write_text(self, name: str, text: str) -> None:
         _atomic_write_text(self.path / name, text)
 
+    def write_bytes(self, name: str, data: bytes) -> None:
+        _atomic_write_bytes(self.path / name, data)
+
     # ------------------------------------------------------------------ plots
     def plot_curves(self, history, title: str = "") -> None:
         """``J.png`` and ``L.png``: mean over runs and a 95% band (normal approximation)."""

@@ -1,0 +1,196 @@
+"""Recover reward weights from your own demonstrations.
+
+    python -m irl.cli --data outputs/<exp>/<run>/transitions --features conf/irl/features/nls_rbf.yaml \\
+        --gamma 0.95 [--method some_irl_hessian] [--phase1 map] [--pca 0.99] [--out DIR]
+
+``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``); ``--features`` a
+YAML file that Hydra instantiates into a reward-feature module (``irl.StateFeatures`` around any
+``hcgl_torchrl.features`` module, ``irl.LQRFeatures``, or your own ``phi(x, u, x')`` module).  The
+experts' policy model is linear-Gaussian, ``u = W' f(x)`` (``--policy linear``, ``f`` = identity or
+``--policy-features``) or diagonal gains (``--policy diagonal``).
+
+Pipeline: load and validate; phase 1 (per-trajectory MLE or MAP, then the Gaussian of the
+parameters, optionally PCA); phase 2 (``--method``).  GIRL treats all trajectories as one expert
+(the pooled MLE of the policy, with ``--action-std`` or the residual std).  Prints the weights and
+the diagnostics (gradient norm, Hessian eigenvalues, curvature) and writes ``reward.json`` to
+``--out``; nothing is written if anything fails.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from .data import Demonstrations
+from .errors import DemonstrationError, IRLSolverError
+
+__all__ = ["main", "recover"]
+
+METHODS = ("some_irl", "some_irl_hessian", "some_irl_curvature", "em_irl", "girl")
+
+
+def _key(s: str):
+    parts = tuple(s.split("."))
+    return parts if len(parts) > 1 else parts[0]
+
+
+def _load_module(path: str, what: str):
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    p = Path(path)
+    if not p.is_file():
+        raise DemonstrationError(f"--{what}: no file {p}; give a YAML file with a _target_ (see conf/irl/features/)")
+    try:
+        return instantiate(OmegaConf.load(p))
+    except Exception as err:  # noqa: BLE001 - Hydra wraps every failure; keep its message
+        raise DemonstrationError(f"--{what} {p}: could not build the module ({err})") from err
+
+
+def _action_std(model, demos, theta, given):
+    if given is not None:
+        return float(given)
+    res = demos.action - model.mean(demos.observation, theta.unsqueeze(-2))
+    std = float((res[demos.mask] ** 2).mean().sqrt())
+    return max(std, 1e-6)
+
+
+def recover(args) -> dict:
+    """Everything except writing: returns the report dict (raises on bad input)."""
+    from .features import feature_returns
+    from .models import DiagonalGainModel, LinearFeatureModel
+    from .phase1 import PCA, NormalWishartPrior, fit_gaussian, map_params, mle_params
+    from .phase2 import em_irl, solve_girl, solve_some_irl, some_irl_terms
+    from .phase2.girl import girl_terms
+
+    keys = {"observation": _key(args.obs_key), "action": _key(args.action_key),
+            "next_observation": _key(args.next_obs_key)}
+    demos = Demonstrations.from_buffer(args.data, keys)
+    features = _load_module(args.features, "features")
+    Phi = feature_returns(demos, features, args.gamma)
+    if args.policy == "diagonal":
+        if demos.obs_dim != demos.action_dim:
+            raise DemonstrationError(f"--policy diagonal needs states and actions of the same size, got "
+                                     f"{demos.obs_dim} and {demos.action_dim}; use --policy linear")
+        model = DiagonalGainModel(demos.obs_dim)
+    else:
+        pf = _load_module(args.policy_features, "policy-features") if args.policy_features else None
+        model = LinearFeatureModel(demos.action_dim, in_dim=demos.obs_dim, features=pf)
+    model.check(demos)
+    report = {"data": str(args.data), "n_trajectories": demos.n_trajectories, "n_dropped_episodes": demos.n_dropped,
+              "horizon": demos.horizon, "n_features": int(Phi.shape[-1]), "n_policy_params": model.n_params,
+              "method": args.method, "gamma": args.gamma}
+    if args.method == "girl":
+        # one expert: the pooled maximum-likelihood policy of all trajectories
+        pooled = Demonstrations(demos.observation.reshape(1, -1, demos.obs_dim),
+                                demos.action.reshape(1, -1, demos.action_dim),
+                                demos.next_observation.reshape(1, -1, demos.obs_dim), demos.mask.reshape(1, -1),
+                                source=demos.source)
+        theta = mle_params(model, pooled)[0]
+        std = _action_std(model, demos, theta, args.action_std)
+        M, Phi = girl_terms(model, demos, theta, std, features, args.gamma)
+        est = solve_girl(M, Phi, args.constant_tol, args.unseen_tol)
+        report["phase1"] = {"policy_params": theta.tolist(), "action_std": std}
+    else:
+        std = args.action_std if args.action_std is not None else 1.0
+        if args.phase1 == "map":
+            if args.action_std is None:
+                th0 = mle_params(model, demos)
+                std = _action_std(model, demos, th0, None)
+            res = map_params(model, demos, std, NormalWishartPrior(args.prior_mean, args.prior_kappa, None,
+                                                                   args.prior_cov))
+            theta = res.theta
+        else:
+            theta = mle_params(model, demos, std)
+        info = {"phase1": args.phase1, "policy_params_mean": theta.mean(0).tolist()}
+        if args.pca is not None:
+            pca = PCA(int(args.pca) if args.pca >= 1 else float(args.pca))
+            z = pca.fit_transform(theta)
+            if z.shape[0] <= z.shape[1]:
+                raise DemonstrationError(f"{z.shape[0]} trajectories for {z.shape[1]} PCA components: keep fewer "
+                                         f"components (--pca) or record more trajectories")
+            mean, cov = pca.distribution()
+            theta = z
+            info.update(pca_components=pca.n_kept, pca_explained=pca.explained)
+        else:
+            mean, cov = fit_gaussian(theta)
+        M, H = some_irl_terms(theta, Phi, mean, cov, args.baseline, hessian=True)
+        if args.method == "em_irl":
+            est = em_irl(theta, Phi, mean, cov, args.beta, args.constant_tol, args.unseen_tol)
+            from .phase2.result import diagnostics
+
+            d = diagnostics(M[:, est.active.mask], H[est.active.mask], est.omega[est.active.mask].numpy())
+            est.hessian_eigenvalues, est.curvature = d["hessian_eigenvalues"], d["curvature"]
+        else:
+            con = {"some_irl": "none", "some_irl_hessian": "hessian", "some_irl_curvature": "curvature"}[args.method]
+            est = solve_some_irl(M, H, Phi, con, args.eps, args.constant_tol, args.unseen_tol)
+        report["phase1"] = info
+    report["reward"] = est.as_dict()
+    return report
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m irl.cli", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, help="replay-buffer folder (the transitions/ of a train.py run)")
+    p.add_argument("--features", required=True, help="YAML of the reward-feature module (Hydra _target_)")
+    p.add_argument("--gamma", type=float, required=True, help="discount of the feature returns")
+    p.add_argument("--method", choices=METHODS, default="some_irl")
+    p.add_argument("--phase1", choices=("mle", "map"), default="mle")
+    p.add_argument("--policy", choices=("linear", "diagonal"), default="linear")
+    p.add_argument("--policy-features", default=None, help="YAML of the policy's state features (default: x)")
+    p.add_argument("--action-std", type=float, default=None, help="experts' action std (default: residual std)")
+    p.add_argument("--pca", type=float, default=None, help="PCA components (int) or variance fraction (< 1)")
+    p.add_argument("--eps", type=float, default=None, help="Hessian / curvature threshold (orig 0.05 / 0.025)")
+    p.add_argument("--baseline", choices=("optimal", "component", "none"), default="optimal")
+    p.add_argument("--beta", type=float, default=1.0, help="EM-IRL temperature")
+    p.add_argument("--prior-mean", type=float, default=0.0)
+    p.add_argument("--prior-kappa", type=float, default=1e-3)
+    p.add_argument("--prior-cov", type=float, default=1e-3)
+    p.add_argument("--constant-tol", type=float, default=1e-4)
+    p.add_argument("--unseen-tol", type=float, default=1e-6)
+    p.add_argument("--obs-key", default="observation", help="dot-separated key, e.g. hcgl.C_L.in")
+    p.add_argument("--action-key", default="action")
+    p.add_argument("--next-obs-key", default="next.observation")
+    p.add_argument("--out", default=None, help="output folder (default: outputs/irl/<time>)")
+    return p
+
+
+def _print(report: dict) -> None:
+    r = report["reward"]
+    print(f"{report['method']} on {report['n_trajectories']} trajectories ({report['n_dropped_episodes']} incomplete "
+          f"dropped), {report['n_features']} reward features, {report['n_policy_params']} policy parameters")
+    w = r["omega"]
+    order = sorted(range(len(w)), key=lambda i: -w[i])
+    print("reward weights (largest first): " + ", ".join(f"phi[{i}] {w[i]:.4f}" for i in order if w[i] > 1e-6))
+    if r["dropped_constant"] or r["dropped_unseen"]:
+        print(f"dropped features: constant {r['dropped_constant']}, never reached {r['dropped_unseen']}")
+    print(f"gradient norm ||G omega|| = {r['grad_norm']:.4g}")
+    if r["hessian_eigenvalues"] is not None:
+        print("Hessian eigenvalues: " + ", ".join(f"{v:.4g}" for v in r["hessian_eigenvalues"])
+              + f"; curvature g'Hg = {r['curvature']:.4g}")
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        report = recover(args)
+    except (DemonstrationError, IRLSolverError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path("outputs") / "irl" / time.strftime("%Y-%m-%d_%H-%M-%S")
+    from hcgl_torchrl.runtime.outputs import RunDir
+
+    RunDir(out).write_text("reward.json", json.dumps(report, indent=2) + "\n")
+    _print(report)
+    print(f"saved {out / 'reward.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

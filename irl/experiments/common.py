@@ -1,0 +1,109 @@
+"""Shared pieces of the IRL experiments: seeded generators, batched rollouts that stream the reward
+features, retry of an infeasible constraint, and per-count statistics."""
+from __future__ import annotations
+
+import time
+
+import torch
+from torchrl.envs.utils import step_mdp
+
+from ..data import Demonstrations
+from ..errors import IRLSolverError
+
+__all__ = ["generator", "env_seed", "rollout", "solve_or_relax", "stats", "Timer"]
+
+
+def generator(seed: int, *tags: int) -> torch.Generator:
+    """A ``torch.Generator`` seeded from ``seed`` and integer tags (stable across processes)."""
+    h = int(seed) & 0xFFFFFFFF
+    for t in tags:
+        h = (h * 1_000_003 + int(t) + 0x9E3779B9) % (1 << 61)
+    return torch.Generator().manual_seed(h)
+
+
+def env_seed(seed: int, *tags: int) -> int:
+    return int(torch.randint(0, 2 ** 62, (), generator=generator(seed, *tags)))
+
+
+@torch.no_grad()
+def rollout(env, act, steps: int, features=None, gamma: float = 1.0, keep: bool = True, on_step=None):
+    """Run ``env`` (batch ``[R, N]``) for ``steps`` steps with ``u = act(x, t)``.
+
+    Returns ``(demos, Phi)``: the trajectories as :class:`~irl.data.Demonstrations` ``[R, N, T]`` (if
+    ``keep``) and, with ``features``, their discounted feature returns ``[R, N, K]`` accumulated step
+    by step (the per-step features are never stored).  ``on_step(t, x, u, x_next, phi_t)`` sees every
+    step (GIRL's streaming GPOMDP)."""
+    td = env.reset()
+    x = td["observation"]
+    rec, Phi = ([], [], []), None
+    for t in range(steps):
+        u = act(x, t).to(x.dtype)
+        td["action"] = u
+        td = env.step(td)
+        x2 = td["next", "observation"]
+        phi = None
+        if features is not None:
+            phi = features(x, u, x2).to(torch.float64)
+            Phi = gamma ** t * phi if Phi is None else Phi + gamma ** t * phi
+        if on_step is not None:
+            on_step(t, x, u, x2, phi)
+        if keep:
+            for lst, v in zip(rec, (x, u, x2)):
+                lst.append(v)
+        td = step_mdp(td)
+        x = td["observation"]
+    demos = Demonstrations(*(torch.stack(v, -2) for v in rec), source="generated rollouts") if keep else None
+    return demos, Phi
+
+
+def solve_or_relax(solve, eps: float, on_infeasible: str, relax_fraction: float):
+    """``solve(eps)``; if its constraint is infeasible and ``on_infeasible == "relax"``, retry once with
+    ``eps = relax_fraction * (-best)`` where ``best < 0`` is the lowest value reachable.  Returns
+    ``(estimate or None, eps_used or None, status)`` with status ``ok`` / ``relaxed`` / ``failed``."""
+    try:
+        return solve(eps), eps, "ok"
+    except IRLSolverError as err:
+        if on_infeasible == "raise":
+            raise
+        if on_infeasible == "relax" and err.best is not None and err.best < 0:
+            e2 = relax_fraction * (-err.best)
+            try:
+                return solve(e2), e2, "relaxed"
+            except IRLSolverError:
+                pass
+        return None, None, "failed"
+
+
+def stats(values) -> dict:
+    """Mean, std, median, quartiles and the number of finite entries of a list/tensor of errors."""
+    v = torch.as_tensor(values, dtype=torch.float64).reshape(-1)
+    ok = v[torch.isfinite(v)]
+    n = int(ok.numel())
+    if n == 0:
+        return {"mean": None, "std": None, "median": None, "q25": None, "q75": None, "n": 0,
+                "failed": int(v.numel())}
+    q = torch.quantile(ok, torch.tensor([0.25, 0.5, 0.75], dtype=torch.float64))
+    return {"mean": float(ok.mean()), "std": float(ok.std()) if n > 1 else 0.0, "median": float(q[1]),
+            "q25": float(q[0]), "q75": float(q[2]), "n": n, "failed": int(v.numel() - n)}
+
+
+class Timer:
+    """Accumulates wall time per name: ``with timer("some_irl"): ...``."""
+
+    def __init__(self):
+        self.total: dict = {}
+
+    def __call__(self, name: str):
+        timer = self
+
+        class _Ctx:
+            def __enter__(self):
+                self.t0 = time.perf_counter()
+
+            def __exit__(self, *exc):
+                timer.total[name] = timer.total.get(name, 0.0) + time.perf_counter() - self.t0
+
+        return _Ctx()
+
+    def rounded(self) -> dict:
+        return {k: round(v, 3) for k, v in self.total.items()}

@@ -1,0 +1,69 @@
+"""Expert demonstrations in ``train.py``'s replay-buffer format, for trying :mod:`irl.cli` without a
+training run:
+
+    python -m irl.experiments.generate nls --n 500 --out /tmp/nls_demos     # -> /tmp/nls_demos/transitions
+    python -m irl.experiments.generate lqr --dim 2 --n 200 --out /tmp/lqr_demos
+
+The experts are the thesis's: NLS ``u = theta' x``, ``theta ~ N([6.5178, -2.5994], 0.1 I)``; LQR
+``u = theta * x`` (diagonal gains) with ``theta ~ N(Riccati gains of omega*, 1e-3 I)`` (``--action-std``
+adds Gaussian action noise).  One trajectory per environment, all steps saved.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import torch
+from tensordict.nn import TensorDictModule
+
+__all__ = ["expert_rollouts", "main"]
+
+
+def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_std: float = 0.0):
+    """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout."""
+    g = torch.Generator().manual_seed(seed)
+    if env_name == "nls":
+        from envs.nls import NLSEnv
+
+        env = NLSEnv([1, n], dtype=torch.float64, seed=seed + 1)
+        mu, var = torch.tensor([6.5178, -2.5994], dtype=torch.float64), 0.1
+        theta = mu + math.sqrt(var) * torch.randn(n, 2, generator=g, dtype=torch.float64)
+        act = lambda x: (theta * x).sum(-1, keepdim=True)  # noqa: E731
+    else:
+        from envs.lqr import LQREnv
+
+        from .lqr import expert_gains
+
+        omega = {2: [0.3, 0.7], 3: [0.2, 0.7, 0.1]}[dim]
+        env = LQREnv([1, n], dim=dim, dtype=torch.float64, seed=seed + 1)
+        mu = expert_gains(dim, omega, 0.9)
+        theta = mu + math.sqrt(1e-3) * torch.randn(n, dim, generator=g, dtype=torch.float64)
+        act = lambda x: theta * x  # noqa: E731
+    noisy = (lambda x: act(x) + action_std * torch.randn(x.shape[:-1] + act(x).shape[-1:], generator=g,
+                                                       dtype=torch.float64)) if action_std > 0 else act
+    policy = TensorDictModule(noisy, in_keys=["observation"], out_keys=["action"])
+    with torch.no_grad():
+        td = env.rollout(env.horizon, policy=policy)
+    return td, theta
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m irl.experiments.generate", description=__doc__.split("\n\n")[0])
+    p.add_argument("env", choices=("nls", "lqr"))
+    p.add_argument("--n", type=int, default=200, help="number of expert trajectories")
+    p.add_argument("--dim", type=int, default=2, choices=(2, 3), help="LQR state dimension")
+    p.add_argument("--action-std", type=float, default=0.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="run folder; the buffer goes to <out>/transitions")
+    a = p.parse_args(argv)
+    from hcgl_torchrl.runtime.outputs import RunDir
+
+    td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std)
+    path = RunDir(a.out).save_transitions([td])
+    print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""Per-trajectory MLE (thesis §5.2.1): exact recovery of noiseless linear policies; the Gaussian fit;
+clear errors for under-determined trajectories and too few trajectories."""
+import pytest
+import torch
+
+from hcgl_torchrl.features import PolynomialBasis
+from irl import DemonstrationError, Demonstrations, DiagonalGainModel, LinearFeatureModel
+from irl.phase1 import fit_gaussian, mle_params
+from irl_helpers import lqr_rollout
+
+
+def test_noiseless_diagonal_gains_are_recovered_exactly():
+    theta = torch.tensor([[-0.5, -0.6], [-0.45, -0.7], [-0.52, -0.61]], dtype=torch.float64)
+    d = Demonstrations.from_tensordict(lqr_rollout(theta, start="uniform")[0])
+    torch.testing.assert_close(mle_params(DiagonalGainModel(2), d), theta, rtol=0, atol=1e-12)
+
+
+def test_noiseless_linear_policy_in_features_is_recovered_exactly():
+    """u = W' f(x) with quadratic features of random states, W different per trajectory, batched [2, 4]."""
+    g = torch.Generator().manual_seed(1)
+    f = PolynomialBasis.generate(2, 2)
+    model = LinearFeatureModel(2, in_dim=2, features=f)
+    x = torch.randn(2, 4, 30, 2, generator=g, dtype=torch.float64)
+    theta = torch.randn(2, 4, model.n_params, generator=g, dtype=torch.float64)
+    u = model.mean(x, theta.unsqueeze(-2))
+    d = Demonstrations(x, u, x)
+    # any (scalar) action std gives the same MLE
+    for std in (1.0, 0.01):
+        torch.testing.assert_close(mle_params(model, d, std), theta, rtol=0, atol=1e-9)
+
+
+def test_collinear_trajectory_is_named():
+    x = torch.ones(3, 5, 2, dtype=torch.float64)          # x1 == x2 at every step: W is not identifiable
+    x[0] = torch.randn(5, 2, dtype=torch.float64)
+    d = Demonstrations(x, x[..., :1], x)
+    with pytest.raises(DemonstrationError, match=r"trajectory 1 .* do not determine the 2 policy parameters.*rank 1"):
+        mle_params(LinearFeatureModel(1, in_dim=2), d)
+
+
+def test_gaussian_fit_and_too_few_trajectories():
+    theta = torch.randn(50, 3, dtype=torch.float64)
+    mu, cov = fit_gaussian(theta)
+    torch.testing.assert_close(mu, theta.mean(0))
+    torch.testing.assert_close(cov, torch.cov(theta.T, correction=0))
+    with pytest.raises(DemonstrationError, match=r"3 trajectories for 3 policy parameters.*N > P"):
+        fit_gaussian(theta[:3])
+    with pytest.raises(DemonstrationError, match="covariance is singular"):
+        fit_gaussian(torch.cat([theta, theta[:, :1]], 1))

@@ -1,0 +1,89 @@
+"""python -m irl.cli on a replay-buffer folder: weights and diagnostics printed and saved; every bad
+input is a one-line error (exit status 2) and nothing is written."""
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from irl import cli
+from irl.experiments.generate import expert_rollouts
+from irl_helpers import save_buffer
+
+ROOT = Path(__file__).resolve().parents[2]
+LQR2 = str(ROOT / "conf" / "irl" / "features" / "lqr2.yaml")
+NLS = str(ROOT / "conf" / "irl" / "features" / "nls_rbf.yaml")
+
+
+@pytest.fixture(scope="module")
+def lqr_buffer(tmp_path_factory):
+    td, _ = expert_rollouts("lqr", 150, seed=0, dim=2)
+    return save_buffer(td, tmp_path_factory.mktemp("lqr"))
+
+
+def _args(data, out, *extra, features=LQR2):
+    return ["--data", str(data), "--features", features, "--gamma", "0.9", "--policy", "diagonal",
+            "--out", str(out), *extra]
+
+
+@pytest.mark.parametrize("method", ["some_irl", "some_irl_hessian", "em_irl"])
+def test_recovers_the_lqr_weights(method, lqr_buffer, tmp_path, capsys):
+    assert cli.main(_args(lqr_buffer, tmp_path / "out", "--method", method)) == 0
+    rep = json.loads((tmp_path / "out" / "reward.json").read_text())
+    assert rep["n_trajectories"] == 150 and rep["n_policy_params"] == 2
+    omega = torch.tensor(rep["reward"]["omega"])
+    assert float((omega - torch.tensor([0.3, 0.7])).norm()) < 0.05
+    assert len(rep["reward"]["hessian_eigenvalues"]) == 2 and rep["reward"]["grad_norm"] >= 0
+    printed = capsys.readouterr().out
+    assert "reward weights" in printed and "gradient norm" in printed and "Hessian eigenvalues" in printed
+
+
+def test_map_pca_and_girl_paths(lqr_buffer, tmp_path):
+    assert cli.main(_args(lqr_buffer, tmp_path / "a", "--phase1", "map", "--action-std", "0.01", "--pca", "2")) == 0
+    assert json.loads((tmp_path / "a" / "reward.json").read_text())["phase1"]["pca_components"] == 2
+    td, _ = expert_rollouts("lqr", 80, seed=1, dim=2, action_std=0.05)
+    buf = save_buffer(td, tmp_path / "noisy")
+    assert cli.main(_args(buf, tmp_path / "g", "--method", "girl", "--action-std", "0.05")) == 0
+    assert json.loads((tmp_path / "g" / "reward.json").read_text())["reward"]["method"] == "girl"
+
+
+def _fails(args, capsys, needle, out):
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and needle in err, err
+    assert not Path(out).exists()
+
+
+def test_bad_inputs(tmp_path, capsys):
+    td, _ = expert_rollouts("lqr", 20, seed=2, dim=2)
+    out = tmp_path / "out"
+    # a buffer without the action key
+    _fails(_args(save_buffer(td.exclude("action"), tmp_path / "noact"), out), capsys, "missing key(s) ['action']", out)
+    # NaN in the data
+    bad = td.clone()
+    bad["next", "observation"][0, 3, 7, 1] = float("nan")
+    _fails(_args(save_buffer(bad, tmp_path / "nan"), out), capsys, "next observation is NaN or infinite at trajectory 3",
+           out)
+    good = save_buffer(td, tmp_path / "good")
+    # features of the wrong dimension
+    f3 = tmp_path / "lqr3.yaml"
+    f3.write_text("_target_: irl.LQRFeatures\ndim: 3\n")
+    _fails(_args(good, out, features=str(f3)), capsys, "do not fit the demonstrations", out)
+    # fewer trajectories than policy parameters
+    few = save_buffer(expert_rollouts("lqr", 2, seed=3, dim=2)[0], tmp_path / "few")
+    _fails(_args(few, out), capsys, "2 trajectories for 2 policy parameters", out)
+    # not a buffer, not a feature file
+    _fails(_args(tmp_path, out), capsys, "is not a saved replay buffer", out)
+    _fails(_args(good, out, features=str(tmp_path / "none.yaml")), capsys, "no file", out)
+    # an infeasible Hessian threshold
+    _fails(_args(good, out, "--method", "some_irl_hessian", "--eps", "1e9"), capsys, "Hessian constraint", out)
+
+
+def test_nls_features_on_nls_data(tmp_path):
+    td, _ = expert_rollouts("nls", 100, seed=0)
+    buf = save_buffer(td, tmp_path / "nls")
+    args = ["--data", str(buf), "--features", NLS, "--gamma", "0.95", "--method", "some_irl_curvature",
+            "--out", str(tmp_path / "o")]
+    assert cli.main(args) == 0
+    rep = json.loads((tmp_path / "o" / "reward.json").read_text())["reward"]
+    assert len(rep["omega"]) == 25 and rep["curvature"] <= -0.025 * (1 - 1e-6) and rep["dropped_constant"]
