@@ -18,7 +18,9 @@ LEARNERS = ("gpomdp", "pgpe", "rwr", "reps")
 def flat_agent(runs: int = 1, seed: int = 0, *, features, action_dim: int, learner: dict,
                gamma: float = 0.99) -> ControlGraph:
     """Args: ``features``: a feature module ``[..., d] -> [..., n]``; ``learner``: ``{"name": one of
-    LEARNERS, "sigma": ..., "fit_every": ..., and "eps" (gpomdp, pgpe, reps) or "beta" (rwr)}``."""
+    LEARNERS, "sigma": ..., "fit_every": ..., and "eps" (gpomdp, pgpe, reps) or "beta" (rwr);
+    optional "unbiased" (black-box: the weighted fit's unbiased variance estimate, as the original
+    code)}``."""
     from ..learners import GPOMDP, PGPE, REPS, RWR, AdaptiveStep
     from ..policies import BlackBoxPolicy, DiagonalGaussianDistribution, DiagonalGaussianPolicy, LinearPolicy
 
@@ -32,7 +34,7 @@ def flat_agent(runs: int = 1, seed: int = 0, *, features, action_dim: int, learn
     else:
         lin = LinearPolicy(n, action_dim, n_runs=runs)
         dist = DiagonalGaussianDistribution([0.0] * lin.n_params, [learner["sigma"]] * lin.n_params, n_runs=runs,
-                                            seed=seed)
+                                            seed=seed, unbiased=bool(learner.get("unbiased", False)))
         policy = BlackBoxPolicy(lin, dist)
         if name == "pgpe":
             algo = PGPE(dist, n_episodes=learner["fit_every"], step=AdaptiveStep(learner["eps"]), gamma=gamma)
