@@ -78,6 +78,10 @@ def summary(cfg, history, env_steps, wall_s) -> dict:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     """Run (or, with ``resume``, continue) one experiment into ``run_dir``; returns the summary."""
+    if "irl" in cfg:  # IRL experiments (conf/exp/irl_*.yaml) run offline in irl/, see docs/irl.md
+        from irl.experiments import run as run_irl
+
+        return run_irl(cfg, run_dir)
     check_config(cfg)
     if cfg.resume:
         state = RunDir.load_checkpoint(cfg.resume)   # clear error if there is none
@@ -100,7 +104,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     out.write_text("graph.txt", agent.describe() + "\n")
     trainer = Trainer(env, agent, train_episodes=cfg.trainer.train_episodes, eval_episodes=cfg.trainer.eval_episodes,
                       steps_per_batch=cfg.trainer.steps_per_batch,
-                      max_batches_per_phase=cfg.trainer.max_batches_per_phase)
+                      max_batches_per_phase=cfg.trainer.max_batches_per_phase,
+                      freeze=OmegaConf.to_container(cfg.trainer.freeze) if cfg.trainer.get("freeze") else None)
     trainer.env_steps = env_steps
     logger = make_logger(cfg, run_dir)
     t0 = time.perf_counter()
@@ -141,6 +146,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
 def main(cfg: DictConfig) -> float:
     s = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    if "irl" in cfg:
+        from irl.experiments import report
+
+        print(report(s))
+        return None
     print(f"{s['exp']}: final J {s['final']['J_mean']:.2f} +- {s['final']['J_std']:.2f}, L {s['final']['L_mean']:.1f}"
           f"  ({s['wall_s']:.0f} s, {s['env_steps_per_s']:,.0f} env steps/s)")
     return s["final"]["J_mean"]

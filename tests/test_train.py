@@ -19,6 +19,7 @@ import train  # noqa: E402
 
 CONF = str(ROOT / "conf")
 EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
+HRL_EXPS = [e for e in EXPS if not e.startswith("irl_")]  # irl_* run offline IRL (tests/irl/test_configs.py)
 TINY = ["runs=2", "envs_per_run=2", "trainer.epochs=1", "trainer.train_episodes=2", "trainer.eval_episodes=2",
         "progress=false"]
 
@@ -28,7 +29,7 @@ def cfg_for(overrides):
         return compose(config_name="config", overrides=overrides)
 
 
-@pytest.mark.parametrize("exp", EXPS)
+@pytest.mark.parametrize("exp", HRL_EXPS)
 def test_every_experiment_composes_and_instantiates(exp):
     cfg = cfg_for([f"+exp={exp}", "runs=2", "envs_per_run=2"])
     env, agent = train.build(cfg)
@@ -36,7 +37,7 @@ def test_every_experiment_composes_and_instantiates(exp):
     assert agent.describe().startswith("Evaluation order")
 
 
-@pytest.mark.parametrize("exp", EXPS)
+@pytest.mark.parametrize("exp", HRL_EXPS)
 def test_smoke_run_writes_outputs(exp, tmp_path):
     cfg = cfg_for([f"+exp={exp}", *TINY])
     s = train.run(cfg, tmp_path)

@@ -8,6 +8,10 @@ every environment restarts as soon as its episode ends, and a phase ends when ev
 completed its episode quota (a run that finishes early keeps collecting -- and learning, in training
 -- until the slowest run is done; evaluation uses each run's first ``eval_episodes`` episodes).
 
+``freeze={block: n}`` keeps control block ``block`` from learning in training epochs 1..n (its
+policy still acts and explores; thesis §4.3.2: the Segway's high level is not updated for the first
+two epochs); the block's own ``frozen`` is restored after each of those phases.
+
 Departures: the original code ran one environment per run, one run per process, in synchronised
 episodes.  REFERENCE §3 notes that counting completed episodes per run with partial resets gave the
 same learning curve with 2.4x fewer steps.
@@ -45,10 +49,11 @@ class Trainer:
         train_episodes / eval_episodes: episodes per run and epoch.
         steps_per_batch: the ``T`` of each collector batch.
         gamma: discount of J (the environment's).
+        freeze: ``{control block name: n}``: no learning for that block in training epochs ``1..n``.
     """
 
     def __init__(self, env, agent, *, train_episodes: int, eval_episodes: int, steps_per_batch: int = 100,
-                 gamma: float | None = None, max_batches_per_phase: int = 100_000):
+                 gamma: float | None = None, max_batches_per_phase: int = 100_000, freeze: dict | None = None):
         if len(env.batch_size) != 2:
             raise ValueError(f"Trainer: the env batch shape must be [R, E], got {list(env.batch_size)}")
         for name, v in (("train_episodes", train_episodes), ("eval_episodes", eval_episodes),
@@ -64,6 +69,15 @@ class Trainer:
         self.max_batches = max_batches_per_phase
         self.env_steps = 0
         self.last_eval_batches: list[TensorDictBase] = []
+        self.freeze = dict(freeze or {})
+        blocks = agent.control_blocks()
+        for name, n in self.freeze.items():
+            if name not in blocks:
+                raise ValueError(f"Trainer: freeze names {name!r}, which is not a control block of the agent; "
+                                 f"control blocks: {sorted(blocks)}")
+            if not isinstance(n, int) or isinstance(n, bool) or n < 0:
+                raise ValueError(f"Trainer: freeze[{name!r}] must be an int >= 0 (training epochs without "
+                                 f"learning), got {n!r}")
 
     # ------------------------------------------------------------------ one phase
     def _phase(self, n_episodes: int, learn: bool, keep_batches: bool = False):
@@ -105,7 +119,14 @@ class Trainer:
     def train_epoch(self, epoch: int, keep_batches: bool = False) -> EpochResult:
         """Training episodes (learning on), then the evaluation of epoch ``epoch``."""
         t0 = time.perf_counter()
-        _, stats, _ = self._phase(self.train_episodes, learn=True)
+        held = {name: self.agent.block(name).frozen for name, n in self.freeze.items() if epoch <= n}
+        for name in held:
+            self.agent.block(name).frozen = True
+        try:
+            _, stats, _ = self._phase(self.train_episodes, learn=True)
+        finally:  # outside its frozen epochs a block keeps its own setting (and checkpoints hold it)
+            for name, was in held.items():
+                self.agent.block(name).frozen = was
         res = self.evaluate(epoch, keep_batches=keep_batches)
         res.learner_stats = _merge_stats(stats)
         res.wall_s = time.perf_counter() - t0
