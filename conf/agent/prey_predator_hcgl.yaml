@@ -1,0 +1,18 @@
+# The HCGL agent of thesis Fig. 4.7 (§4.3.3; settings of REFERENCE §3 "Prey-predator").
+_target_: hcgl_torchrl.experiments.prey_predator.hcgl_agent
+# C_L's discount (the environment's).
+gamma: 0.99
+# C_H: the high group (high=dqn|ddqn).
+high: ${high}
+low:
+  # C_L: GPOMDP, diagonal Gaussian linear in a Fourier basis over (heading error, distance),
+  # output the predator's [v, omega] (clipped by the environment). Initial std (thesis 0.25, orig 0.1).
+  sigma: 0.25
+  # Adaptive (norm-bounded) step of §3.9.1.
+  eps: 2.0e-4
+  # Update after this many induced episodes.
+  fit_every: 10
+  # Induced episode length (steps).
+  horizon: 10
+  # Fourier basis: all frequency vectors in {0..max_frequency}^2 (121 features).
+  max_frequency: 10
