@@ -40,7 +40,7 @@ from ..graph import ACTION, REWARD, STATE, ControlGraph
 
 __all__ = ["segway_errors", "segway_low_reward", "position", "GainPolicy", "SegwayFlatPolicy",
            "segway_graph", "segway_flat_graph", "hcgl_agent", "flat_agent", "ALGOS", "evaluate_first_episodes",
-           "evaluate_run_dir"]
+           "evaluate_run_dir", "synchronous_reference"]
 
 ALGOS = ("rwr", "reps")
 
@@ -272,15 +272,106 @@ def evaluate_run_dir(run_dir, epochs=None, envs: int = 100, per_env: int = 1, se
     return out
 
 
-if __name__ == "__main__":  # python -m hcgl_torchrl.experiments.segway <run dir> [epoch ...]
+# ---------------------------------------------------------------------- sequential reference (diagnostic)
+@torch.no_grad()
+def synchronous_reference(agent: str = "rwr_rwr", runs: int = 10, epochs: int = 25, seed: int = 0,
+                          dtype=torch.float32, env_kwargs: dict | None = None, eval_epochs=(0, 1, 2, 3, 5, 10, 15, 20, 25),
+                          log=None) -> dict:
+    """The thesis protocol without the graph, in *synchronous waves* (a diagnostic, not the experiment).
+
+    Each run's 25 environments start an episode together with parameters drawn from the current
+    distributions and the wave ends when all 25 are over; C_L (or the flat learner) then fits on those
+    25 episodes and C_H on every two waves (50 episodes) after its ``freeze`` epochs: exactly the
+    batches of the original's one sequential environment, whatever the episode lengths.  Policies,
+    rewards, learners and settings are those of :func:`hcgl_agent` / :func:`flat_agent`
+    (``agent``: ``rwr_rwr``, ``reps_rwr``, ``flat_rwr`` or ``flat_reps``), the env is stepped directly
+    (``SegwayEnv._dynamics``).  An epoch is 4 training waves (100 episodes); J and L at the epochs in
+    ``eval_epochs`` are the means of one extra wave (25 sampled episodes per run).  Returns
+    ``{epoch: (J_mean, J_std, L_mean)}`` over runs.  Differs from the graph only in the batching of
+    episodes into updates, which is what docs/segway.md uses it to show.
+    """
+    from envs import SegwayEnv
+
+    from ..learners.reps import reps_weights
+    from ..policies import DiagonalGaussianDistribution
+
+    if agent not in ("rwr_rwr", "reps_rwr", "flat_rwr", "flat_reps"):
+        raise ValueError(f"synchronous_reference: agent must be rwr_rwr, reps_rwr, flat_rwr or flat_reps; got {agent!r}")
+    R, E, flat = runs, 25, agent.startswith("flat")
+    env = SegwayEnv([R * E], dtype=dtype, **(env_kwargs or {}))
+    gamma, T = env.gamma, env.horizon
+    if flat:
+        D = DiagonalGaussianDistribution([0.0] * 4, [2.0] * 4, n_runs=R, seed=seed, unbiased=True)
+    else:
+        DH = DiagonalGaussianDistribution([0.0], [0.02], n_runs=R, seed=seed, unbiased=True)
+        DL = DiagonalGaussianDistribution([0.0] * 3, [2.0] * 3, n_runs=R, seed=seed + 7919, unbiased=True)
+    low_r, pol = LowReward(), SegwayFlatPolicy()
+
+    def wave(theta):  # [R, E, 4] -> env J, low J, L  [R, E]
+        th = theta.reshape(R * E, 4).to(dtype)
+        x = env.reset()["observation"]
+        alive = torch.ones(R * E, dtype=torch.bool)
+        J, JL, L = (torch.zeros(R * E, dtype=torch.float64) for _ in range(3))
+        g = 1.0
+        for _ in range(T):
+            x, r, term = env._dynamics(x, pol.act_with(x, th))
+            setpoint = th[:, :1].abs() * position(x)
+            rl = low_r(segway_errors(x, setpoint), x)[:, 0].double()
+            J += torch.where(alive, g * r[:, 0].double(), torch.zeros_like(J))
+            JL += torch.where(alive, g * rl, torch.zeros_like(J))
+            L += alive.double()
+            g *= gamma
+            alive &= ~term[:, 0]
+            if not bool(alive.any()):
+                break
+            x = torch.where(alive[:, None], x, torch.zeros_like(x))
+        return J.reshape(R, E), JL.reshape(R, E), L.reshape(R, E)
+
+    def fit(dist, theta, J, algo, beta, eps=5e-2):
+        w = torch.exp(beta * (J - J.max(-1, keepdim=True).values)) if algo == "rwr" else reps_weights(J, eps)[0]
+        dist.set_params(dist.mle(theta, w))
+
+    def draw():
+        return D.sample(E) if flat else torch.cat([DH.sample(E), DL.sample(E)], -1)
+
+    out, buf = {}, []
+    for epoch in range(epochs + 1):
+        for _ in range(4 if epoch > 0 else 0):
+            if flat:
+                th = D.sample(E)
+                J, _, _ = wave(th)
+                fit(D, th, J, agent[5:], 2e-3)
+                continue
+            thh, thl = DH.sample(E), DL.sample(E)
+            J, JL, _ = wave(torch.cat([thh, thl], -1))
+            fit(DL, thl, JL, "rwr", 2e-3)
+            if epoch > 2:                       # C_H frozen for training epochs 1 and 2
+                buf.append((thh, J))
+                if len(buf) == 2:
+                    fit(DH, torch.cat([b[0] for b in buf], 1), torch.cat([b[1] for b in buf], 1), agent[:4], 1e-2)
+                    buf = []
+        if epoch in eval_epochs or epoch == epochs:
+            J, _, L = wave(draw())
+            Jr = J.mean(1)
+            out[epoch] = (float(Jr.mean()), float(Jr.std()), float(L.mean()))
+            if log is not None:
+                log(f"{agent} e{epoch}: J {out[epoch][0]:.0f} +- {out[epoch][1]:.0f}, L {out[epoch][2]:.0f}")
+    return out
+
+
+if __name__ == "__main__":
+    # python -m hcgl_torchrl.experiments.segway <run dir> [epoch ...]   (evaluate_run_dir)
+    # python -m hcgl_torchrl.experiments.segway --reference rwr_rwr|reps_rwr|flat_rwr|flat_reps
     import json
     import sys
-
-    torch.set_num_threads(1)
-    run_dir, eps = sys.argv[1], [int(e) for e in sys.argv[2:]] or None
-    res = evaluate_run_dir(run_dir, eps)
     from pathlib import Path
 
+    torch.set_num_threads(1)
+    if sys.argv[1] == "--reference":
+        synchronous_reference(sys.argv[2], log=lambda m: print(m, flush=True))
+        raise SystemExit
+    run_dir, eps = sys.argv[1], [int(e) for e in sys.argv[2:]] or None
+    res = evaluate_run_dir(run_dir, eps)
     (Path(run_dir) / "eval_first_episodes.json").write_text(json.dumps(res, indent=1) + "\n")
     for e, r in res.items():
         print(f"epoch {e}: J {r['J_mean']:.1f} +- {r['J_std']:.1f}, L {r['L_mean']:.1f} +- {r['L_std']:.1f}")
