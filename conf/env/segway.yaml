@@ -1,8 +1,14 @@
 # Segway (thesis Appendix A.4, Table A.3): state [s, alpha, d_alpha, d_beta], torque u in [-5, 5]
-# held for dt seconds, r = -x'diag(10, 3, 0.1, 0.1)x, -10000 and the end of the episode on a fall
-# (|alpha| > pi/2) or out of the field (|s| > 2), horizon 1500, gamma 0.99.
+# held for dt seconds, r = -x'diag(10, 3, 0.1, 0.1)x, -10000 on a fall (|alpha| > pi/2) or out of
+# the field (|s| > 2), horizon 1500, gamma 0.99.
 # Other SegwayParams fields can be added on the command line (+env.wrap_alpha=true).
-_target_: envs.SegwayEnv
+# SegwayPaddedEnv: after a fall the state is absorbing with reward 0 until the horizon (or until every
+# env of the batch has fallen), so each run's E = 25 envs run synchronous waves of 25 episodes: the
+# original's update batches (returns unchanged; L is always the wave's length, so the true L comes
+# from `python -m hcgl_torchrl.experiments.segway <run dir>`; see docs/segway.md).
+# env._target_=envs.SegwayEnv: episodes end at the fall and envs restart at once (the trainer's
+# default behaviour, which cuts long episodes at the phase's quota).
+_target_: hcgl_torchrl.experiments.segway.SegwayPaddedEnv
 # Control period: 0.02 s (thesis text); 0.01 s *(orig code, Table A.3)*.
 dt: 0.02
 # thesis: [-1, pi/8, 0, 0] | orig: alpha = -pi/8 | random: alpha ~ U[-pi/4, pi/4] *(orig option)*

@@ -7,15 +7,15 @@ defaults:
   - override /learner: rwr
 exp: segway_flat_${learner.name}
 runs: 10
-# 25 envs per run: with 1500-step episodes all 25 end together, so each C_L update (every 25
-# episodes) uses 25 episodes of one distribution and the next 25 use the updated one, exactly as the
-# original's one sequential env (more envs would give several updates from one distribution, of which
-# only the last counts).  The cost of a control cycle barely depends on R x E, so runs are cheap.
+# 25 envs per run on SegwayPaddedEnv (conf/env/segway.yaml): every episode lasts the horizon (a
+# fall is followed by a zero-reward absorbing state), so each run's 25 envs run synchronous waves
+# and each update of C_L (every 25 episodes) uses the 25 episodes of one distribution, the next
+# wave the updated one -- the original's one sequential env.  The cost of a control cycle barely
+# depends on R x E, so runs are cheap.
 envs_per_run: 25
 trainer:
   epochs: 25
   train_episodes: 100
   eval_episodes: 100
-  # short collector batches: while episodes last ~8 steps (falls), a 100-step batch would run ~3x
-  # the 100 training episodes of the protocol before the phase can end
-  steps_per_batch: 25
+  # a divisor of the 1500-step horizon: a wave ends at a batch end, so a phase is exactly 4 waves
+steps_per_batch: 100

@@ -35,14 +35,20 @@ import math
 import torch
 from torch import nn
 
+from envs import SegwayEnv
+
 from ..blocks import ControlBlock, FunctionBlock
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 
-__all__ = ["segway_errors", "segway_low_reward", "position", "GainPolicy", "SegwayFlatPolicy",
+__all__ = ["segway_errors", "segway_low_reward", "position", "GainPolicy", "SegwayFlatPolicy", "SegwayPaddedEnv",
+           "ABSORBED_ALPHA",
            "segway_graph", "segway_flat_graph", "hcgl_agent", "flat_agent", "ALGOS", "evaluate_first_episodes",
            "evaluate_run_dir", "synchronous_reference"]
 
 ALGOS = ("rwr", "reps")
+# The angle of the absorbing state of :class:`SegwayPaddedEnv` (unreachable by the dynamics: one
+# 0.02 s step from |alpha| <= pi/2 moves alpha by far less than 1 rad).
+ABSORBED_ALPHA = 100.0
 
 
 def position(x: torch.Tensor) -> torch.Tensor:
@@ -58,7 +64,9 @@ def segway_errors(state: torch.Tensor, setpoint: torch.Tensor) -> torch.Tensor:
 
 class LowReward:
     """R_L: ``-e' M e`` on phi's output ``e``, and ``fall_reward`` instead where the state is outside
-    the box (``|alpha| > alpha_max`` or ``|s| > s_max``: the environment's fall/out test)."""
+    the box (``|alpha| > alpha_max`` or ``|s| > s_max``: the environment's fall/out test); 0 in the
+    absorbing state of :class:`SegwayPaddedEnv` (``|alpha| >= ABSORBED_ALPHA / 2``), which only
+    follows a punished fall."""
 
     def __init__(self, M=(3.0, 0.1, 0.1), fall_reward: float = -10000.0, alpha_max: float = math.pi / 2,
                  s_max: float = 2.0):
@@ -71,7 +79,9 @@ class LowReward:
         M = torch.tensor(self.M, dtype=e.dtype, device=e.device)
         cost = -(e * e * M).sum(-1, keepdim=True)
         fall = (state[..., 1:2].abs() > self.alpha_max) | (state[..., 0:1].abs() > self.s_max)
-        return torch.where(fall, torch.full_like(cost, self.fall_reward), cost)
+        absorbed = state[..., 1:2].abs() >= ABSORBED_ALPHA / 2
+        out = torch.where(fall, torch.full_like(cost, self.fall_reward), cost)
+        return torch.where(absorbed, torch.zeros_like(out), out)
 
 
 def segway_low_reward(e: torch.Tensor, state: torch.Tensor, M=(3.0, 0.1, 0.1), fall_reward: float = -10000.0,
@@ -113,6 +123,50 @@ class SegwayFlatPolicy(nn.Module):
     def act_with(self, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
         setpoint = self._high.act_with(position(x), theta[..., 0:1])
         return self._low.act_with(segway_errors(x, setpoint), theta[..., 1:4])
+
+
+class SegwayPaddedEnv(SegwayEnv):
+    """:class:`envs.SegwayEnv` whose episodes all last the horizon: synchronous waves of episodes.
+
+    A fall (or leaving the field) gives the -10000 of the transition as in the plain env, but the
+    episode does not end there: from the next step on the state is absorbing,
+    ``[0, ABSORBED_ALPHA, 0, 0]`` with reward 0, until the horizon, where the episode ends as
+    ``terminated`` (``truncated`` if it never fell), or until every environment of the batch has
+    fallen, where all end together (``terminated``): the wave is over and nothing more can happen.  Every discounted return -- the environment's J,
+    C_H's and C_L's (R_L is 0 in the absorbing state) -- equals the plain env's; only the episode
+    length is always the horizon, so L must be measured on the plain env
+    (:func:`evaluate_run_dir`).
+
+    Why (docs/segway.md): the original ran one environment sequentially, so each C_L update (every
+    25 episodes) saw 25 complete episodes of one distribution, whatever their lengths.  The trainer
+    restarts every environment as soon as its episode ends and ends a phase when each run has its
+    episode quota, dropping the unfinished ones.  On the Segway early episodes fall within ~10 steps
+    and good ones last 1500, so the good draws rarely complete before the quota and never reach an
+    update: RWR cannot "jump away from the initial parametrization" (thesis §4.3.2).  With every
+    episode lasting the horizon, ``E = 25`` environments per run give exactly the original's update
+    batches: each wave of 25 episodes is one C_L update, two waves one C_H update, 4 waves a
+    training phase, and nothing is cut or evaluated with a length bias.
+    """
+
+    def _dynamics(self, state, action):
+        bounds = self._bounds
+        stop = (state.abs() > bounds).any(-1, keepdim=True)     # fell before, or already absorbing
+        x, r, _ = super()._dynamics(state, action)
+        sentinel = torch.zeros_like(x)
+        sentinel[..., 1] = ABSORBED_ALPHA
+        x = torch.where(stop, sentinel, x)
+        r = torch.where(stop, torch.zeros_like(r), r)
+        return x, r, torch.zeros_like(stop)
+
+    def _step(self, tensordict):
+        out = super()._step(tensordict)
+        fallen = (out.get("observation").abs() > self._bounds).any(-1, keepdim=True)
+        # the wave ends at the horizon, or as soon as every environment of the batch has fallen
+        end = out.get("truncated") | fallen.all()
+        out.set("terminated", end & fallen)
+        out.set("truncated", end & ~fallen)
+        out.set("done", end)
+        return out
 
 
 def segway_graph(high_policy, low_policy, high_learner=None, low_learner=None, *, gamma: float = 0.99,
@@ -252,8 +306,6 @@ def evaluate_run_dir(run_dir, epochs=None, envs: int = 100, per_env: int = 1, se
     environments; returns ``{epoch: {"J_mean", "J_std", "L_mean", "L_std", "J", "L"}}``."""
     from pathlib import Path
 
-    from envs import SegwayEnv
-
     ck = Path(run_dir) / "checkpoints"
     files = sorted(ck.glob("epoch_*.pt"))
     out = {}
@@ -290,8 +342,6 @@ def synchronous_reference(agent: str = "rwr_rwr", runs: int = 10, epochs: int = 
     ``{epoch: (J_mean, J_std, L_mean)}`` over runs.  Differs from the graph only in the batching of
     episodes into updates, which is what docs/segway.md uses it to show.
     """
-    from envs import SegwayEnv
-
     from ..learners.reps import reps_weights
     from ..policies import DiagonalGaussianDistribution
 

@@ -1,0 +1,122 @@
+"""SegwayPaddedEnv (the synchronous-wave Segway of docs/segway.md): returns equal the plain env's
+(computed here by direct steps of envs.SegwayEnv), the absorbing state after a fall, the end of
+a wave, R_L = 0 in the absorbing state, and the update batches it gives: one C_L update per wave of
+E episodes, equal to the RWR weighted mean of that wave's gains (weights from the plain env)."""
+import math
+
+import torch
+
+from envs import SegwayEnv
+from hcgl_torchrl.experiments.segway import (ABSORBED_ALPHA, GainPolicy, LowReward, SegwayFlatPolicy,
+                                             SegwayPaddedEnv, hcgl_agent, position, segway_errors)
+
+K_GOOD = (0.19, 9.4, 1.44, 0.216)     # balances for the whole horizon (test_segway.py)
+K_FALL = (0.0, 0.5, 0.5, 0.5)        # too weak: falls within ~30 steps
+
+
+def _plain(theta, T, gamma=0.99):
+    """(J env, J of R_L, L) of the composed policy with fixed gains, plain env, direct steps."""
+    env = SegwayEnv([1], dtype=torch.float64)
+    x = env.reset()["observation"]
+    th = torch.tensor([theta], dtype=torch.float64)
+    J = JL = 0.0
+    g = 1.0
+    for t in range(T):
+        x, r, term = env._dynamics(x, SegwayFlatPolicy().act_with(x, th))
+        e = segway_errors(x, th[:, :1].abs() * position(x))
+        rl = -float((e * e * torch.tensor([3.0, 0.1, 0.1], dtype=torch.float64)).sum()) if not bool(term) else -1e4
+        J, JL, g = J + g * float(r), JL + g * rl, g * gamma
+        if bool(term):
+            return J, JL, t + 1
+    return J, JL, T
+
+
+def _fixed(agent, theta, R):
+    for name, mu in (("C_H", theta[:1]), ("C_L", theta[1:])):
+        d = agent.block(name).policy.distribution
+        d.set_params(torch.tensor([list(mu) + [0.0] * len(mu)] * R, dtype=torch.float64))
+
+
+def test_fall_then_absorbing_state_with_zero_reward_until_the_horizon():
+    env = SegwayPaddedEnv([2], dtype=torch.float64, horizon=80)
+    th = torch.tensor([K_FALL, K_GOOD], dtype=torch.float64)   # env 0 falls, env 1 balances
+    td = env.reset()
+    _, _, L_fall = _plain(K_FALL, 80)
+    assert L_fall < 40
+    rewards, obs, dones, terms = [], [], [], []
+    for _ in range(80):
+        td["action"] = SegwayFlatPolicy().act_with(td["observation"], th)
+        nxt = env.step(td)["next"]
+        rewards.append(nxt["reward"][:, 0]); obs.append(nxt["observation"]); dones.append(nxt["done"][:, 0])
+        terms.append(nxt["terminated"][:, 0])
+        td = nxt.select("observation", "t")
+    r, o, d = torch.stack(rewards), torch.stack(obs), torch.stack(dones)
+    k = L_fall - 1                                     # index of the falling transition
+    assert float(r[k, 0]) == -10000.0 and bool((r[k + 1:, 0] == 0).all())
+    assert torch.equal(o[k + 1:, 0], torch.tensor([0.0, ABSORBED_ALPHA, 0.0, 0.0], dtype=torch.float64).expand(80 - k - 1, 4))
+    # nobody's episode ends before the horizon (env 1 is still up); then env 0 terminated, env 1 truncated
+    assert not bool(d[:-1].any()) and bool(d[-1].all())
+    assert bool(terms[-1][0]) and not bool(terms[-1][1])
+
+
+def test_wave_ends_when_every_env_has_fallen():
+    env = SegwayPaddedEnv([3], dtype=torch.float64)
+    th = torch.tensor([K_FALL] * 3, dtype=torch.float64)
+    td = env.reset()
+    _, _, L_fall = _plain(K_FALL, 1500)
+    for t in range(1, 100):
+        td["action"] = SegwayFlatPolicy().act_with(td["observation"], th)
+        nxt = env.step(td)["next"]
+        if bool(nxt["done"].any()):
+            break
+        td = nxt.select("observation", "t")
+    assert t == L_fall and bool(nxt["done"].all()) and bool(nxt["terminated"].all())
+
+
+def test_low_reward_is_zero_in_the_absorbing_state():
+    x = torch.tensor([[0.0, ABSORBED_ALPHA, 0.0, 0.0], [0.0, 1.6, 0.0, 0.0]])
+    e = torch.tensor([[ABSORBED_ALPHA, 0.0, 0.0], [1.6, 0.0, 0.0]])
+    assert LowReward()(e, x).flatten().tolist() == [0.0, -10000.0]
+
+
+def test_graph_returns_equal_the_plain_envs():
+    """Every env's discounted return on the padded env, through the graph, equals the direct plain
+    rollout's; the wave lasts the horizon, or ends when both envs have fallen."""
+    from hcgl_torchrl.experiments.segway import evaluate_first_episodes
+
+    for theta in (K_GOOD, K_FALL):
+        env = SegwayPaddedEnv([1, 2], dtype=torch.float64, horizon=120)
+        agent = hcgl_agent(runs=1, seed=1).compile(env=env)
+        _fixed(agent, theta, 1)
+        J, L = evaluate_first_episodes(agent, env, per_env=1)
+        J_ref, _, L_ref = _plain(theta, 120)
+        assert math.isclose(float(J[0]), J_ref, rel_tol=1e-9) and float(L[0]) == L_ref
+        assert L_ref == (120 if theta == K_GOOD else 12)
+
+
+def test_one_low_level_update_per_wave_from_that_waves_episodes():
+    """E = 4 envs per run, C_L fit every 4 episodes, a 60-step horizon: after one wave C_L's mean is
+    the RWR weighted mean of the wave's 4 gains, with the weights exp(beta (J_i - max J)) of their
+    R_L returns computed on the plain env (long and short episodes alike)."""
+    R, E, T, beta = 2, 4, 60, 2e-3
+    env = SegwayPaddedEnv([R, E], dtype=torch.float64, horizon=T, seed=0)
+    agent = hcgl_agent(runs=R, seed=3, high={"sigma": 0.0}, low={"fit_every": E, "beta": beta,
+                                                                    "mu": list(K_GOOD[1:]), "sigma": 2.0}).compile(env=env)
+    agent.block("C_H").frozen = True
+    agent.train(True)
+    batch = agent.wrap_env(env).rollout(T, agent, break_when_any_done=False)
+    # the first wave: every env's episode ends at the same step (the horizon here)
+    assert bool(batch["next", "done"][..., -1, 0].all()) and not bool(batch["next", "done"][..., :-1, 0].any())
+    theta = batch["next", "hcgl", "C_L", "state", "policy", "theta"][:, :, 0]          # [R, E, 3]
+    mu0 = agent.block("C_L").policy.distribution.mean().clone()
+    stats = agent.learn(batch)
+    assert stats["C_L"]["updates"].tolist() == [1] * R
+    JL = torch.tensor([[_plain((0.0, *theta[r, i].tolist()), T)[1] for i in range(E)] for r in range(R)],
+                      dtype=torch.float64)
+    lengths = [[_plain((0.0, *theta[r, i].tolist()), T)[2] for i in range(E)] for r in range(R)]
+    assert min(min(x) for x in lengths) < T        # some episodes fell, and they count
+    w = torch.exp(beta * (JL - JL.max(-1, keepdim=True).values))
+    expected = (w.unsqueeze(-1) * theta).sum(1) / w.sum(-1, keepdim=True)
+    mu = agent.block("C_L").policy.distribution.mean()
+    assert not torch.allclose(mu, mu0)
+    assert torch.allclose(mu, expected, rtol=1e-6, atol=1e-9)
