@@ -9,6 +9,9 @@
 # env._target_=envs.SegwayEnv: episodes end at the fall and envs restart at once (the trainer's
 # default behaviour, which cuts long episodes at the phase's quota).
 _target_: hcgl_torchrl.experiments.segway.SegwayPaddedEnv
+# A wave whose envs have all fallen ends at the next multiple of this many steps (a divisor of the
+# horizon); the trainer's steps_per_batch must divide it so that every wave ends at a batch end.
+wave_quantum: ${trainer.steps_per_batch}
 # Control period: 0.02 s (thesis text); 0.01 s *(orig code, Table A.3)*.
 dt: 0.02
 # thesis: [-1, pi/8, 0, 0] | orig: alpha = -pi/8 | random: alpha ~ U[-pi/4, pi/4] *(orig option)*

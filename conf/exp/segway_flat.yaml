@@ -17,5 +17,6 @@ trainer:
   epochs: 25
   train_episodes: 100
   eval_episodes: 100
-  # a divisor of the 1500-step horizon: a wave ends at a batch end, so a phase is exactly 4 waves
-steps_per_batch: 100
+  # a divisor of the 1500-step horizon and the env's wave_quantum (conf/env/segway.yaml): every wave
+  # ends at a batch end, so each learner call sees one whole wave and a phase is exactly 4 waves
+  steps_per_batch: 100

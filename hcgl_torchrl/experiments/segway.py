@@ -131,8 +131,12 @@ class SegwayPaddedEnv(SegwayEnv):
     A fall (or leaving the field) gives the -10000 of the transition as in the plain env, but the
     episode does not end there: from the next step on the state is absorbing,
     ``[0, ABSORBED_ALPHA, 0, 0]`` with reward 0, until the horizon, where the episode ends as
-    ``terminated`` (``truncated`` if it never fell), or until every environment of the batch has
-    fallen, where all end together (``terminated``): the wave is over and nothing more can happen.  Every discounted return -- the environment's J,
+    ``terminated`` (``truncated`` if it never fell), or, once every environment of the batch has
+    fallen, at the next multiple of ``wave_quantum`` steps, where all end together (``terminated``):
+    nothing more can happen in the wave.  With the trainer's ``steps_per_batch`` a divisor of
+    ``wave_quantum`` (itself a divisor of the horizon), every wave ends at the end of a collector
+    batch, so each learner call sees exactly one wave of complete episodes drawn from one
+    distribution.  Every discounted return -- the environment's J,
     C_H's and C_L's (R_L is 0 in the absorbing state) -- equals the plain env's; only the episode
     length is always the horizon, so L must be measured on the plain env
     (:func:`evaluate_run_dir`).
@@ -148,6 +152,14 @@ class SegwayPaddedEnv(SegwayEnv):
     training phase, and nothing is cut or evaluated with a length bias.
     """
 
+    def __init__(self, batch_size=(1,), *, wave_quantum: int = 100, **kwargs):
+        super().__init__(batch_size, **kwargs)
+        q = wave_quantum
+        if isinstance(q, bool) or not isinstance(q, int) or q <= 0 or self.horizon % q:
+            raise ValueError(f"SegwayPaddedEnv: wave_quantum must be a positive divisor of the horizon "
+                             f"({self.horizon}), and the trainer's steps_per_batch a divisor of it; got {q!r}")
+        self.wave_quantum = q
+
     def _dynamics(self, state, action):
         bounds = self._bounds
         stop = (state.abs() > bounds).any(-1, keepdim=True)     # fell before, or already absorbing
@@ -161,8 +173,10 @@ class SegwayPaddedEnv(SegwayEnv):
     def _step(self, tensordict):
         out = super()._step(tensordict)
         fallen = (out.get("observation").abs() > self._bounds).any(-1, keepdim=True)
-        # the wave ends at the horizon, or as soon as every environment of the batch has fallen
-        end = out.get("truncated") | fallen.all()
+        # the wave ends at the horizon, or once every environment of the batch has fallen, at the next
+        # multiple of wave_quantum steps (so that with steps_per_batch dividing it, waves end at batch ends)
+        t = out.get("t")
+        end = out.get("truncated") | (fallen.all() & (t % self.wave_quantum == 0))
         out.set("terminated", end & fallen)
         out.set("truncated", end & ~fallen)
         out.set("done", end)

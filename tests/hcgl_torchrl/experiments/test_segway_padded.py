@@ -4,6 +4,7 @@ a wave, R_L = 0 in the absorbing state, and the update batches it gives: one C_L
 E episodes, equal to the RWR weighted mean of that wave's gains (weights from the plain env)."""
 import math
 
+import pytest
 import torch
 
 from envs import SegwayEnv
@@ -38,7 +39,7 @@ def _fixed(agent, theta, R):
 
 
 def test_fall_then_absorbing_state_with_zero_reward_until_the_horizon():
-    env = SegwayPaddedEnv([2], dtype=torch.float64, horizon=80)
+    env = SegwayPaddedEnv([2], dtype=torch.float64, horizon=80, wave_quantum=40)
     th = torch.tensor([K_FALL, K_GOOD], dtype=torch.float64)   # env 0 falls, env 1 balances
     td = env.reset()
     _, _, L_fall = _plain(K_FALL, 80)
@@ -60,7 +61,8 @@ def test_fall_then_absorbing_state_with_zero_reward_until_the_horizon():
 
 
 def test_wave_ends_when_every_env_has_fallen():
-    env = SegwayPaddedEnv([3], dtype=torch.float64)
+    """... at the first multiple of wave_quantum after the last fall."""
+    env = SegwayPaddedEnv([3], dtype=torch.float64, wave_quantum=10)
     th = torch.tensor([K_FALL] * 3, dtype=torch.float64)
     td = env.reset()
     _, _, L_fall = _plain(K_FALL, 1500)
@@ -70,7 +72,9 @@ def test_wave_ends_when_every_env_has_fallen():
         if bool(nxt["done"].any()):
             break
         td = nxt.select("observation", "t")
-    assert t == L_fall and bool(nxt["done"].all()) and bool(nxt["terminated"].all())
+    assert L_fall == 12 and t == 20 and bool(nxt["done"].all()) and bool(nxt["terminated"].all())
+    with pytest.raises(ValueError, match="wave_quantum must be a positive divisor of the horizon"):
+        SegwayPaddedEnv([3], wave_quantum=7)
 
 
 def test_low_reward_is_zero_in_the_absorbing_state():
@@ -85,13 +89,13 @@ def test_graph_returns_equal_the_plain_envs():
     from hcgl_torchrl.experiments.segway import evaluate_first_episodes
 
     for theta in (K_GOOD, K_FALL):
-        env = SegwayPaddedEnv([1, 2], dtype=torch.float64, horizon=120)
+        env = SegwayPaddedEnv([1, 2], dtype=torch.float64, horizon=120, wave_quantum=40)
         agent = hcgl_agent(runs=1, seed=1).compile(env=env)
         _fixed(agent, theta, 1)
         J, L = evaluate_first_episodes(agent, env, per_env=1)
         J_ref, _, L_ref = _plain(theta, 120)
-        assert math.isclose(float(J[0]), J_ref, rel_tol=1e-9) and float(L[0]) == L_ref
-        assert L_ref == (120 if theta == K_GOOD else 12)
+        assert math.isclose(float(J[0]), J_ref, rel_tol=1e-9)
+        assert L_ref == (120 if theta == K_GOOD else 12) and float(L[0]) == (120 if theta == K_GOOD else 40)
 
 
 def test_one_low_level_update_per_wave_from_that_waves_episodes():
@@ -99,7 +103,7 @@ def test_one_low_level_update_per_wave_from_that_waves_episodes():
     the RWR weighted mean of the wave's 4 gains, with the weights exp(beta (J_i - max J)) of their
     R_L returns computed on the plain env (long and short episodes alike)."""
     R, E, T, beta = 2, 4, 60, 2e-3
-    env = SegwayPaddedEnv([R, E], dtype=torch.float64, horizon=T, seed=0)
+    env = SegwayPaddedEnv([R, E], dtype=torch.float64, horizon=T, seed=0, wave_quantum=T)
     agent = hcgl_agent(runs=R, seed=3, high={"sigma": 0.0}, low={"fit_every": E, "beta": beta,
                                                                     "mu": list(K_GOOD[1:]), "sigma": 2.0}).compile(env=env)
     agent.block("C_H").frozen = True
