@@ -1,0 +1,19 @@
+# The HCGL agent of thesis Fig. 4.1 on the big field (§4.3.1 "Big environment"; REFERENCE §3
+# "Ship big"): the small experiment's graph and learners, C_H initialised at mu = [500, 500],
+# sigma = [255, 255] with adaptive step eps = 50, C_L's eps = 5e-4, C_L's induced episode ending
+# within 2 m of the set-point *(orig)*.  Fit schedules as the small experiment (the thesis: "the
+# settings for our framework are the same of the small environment experiment").
+_target_: hcgl_torchrl.experiments.ship_steering.hcgl_agent
+gamma: 0.99
+high:
+  mu: [500.0, 500.0]
+  sigma: [255.0, 255.0]
+  eps: 50.0
+  fit_every: 20
+low:
+  mu: 0.0
+  sigma: 0.001
+  eps: 0.0005
+  fit_every: 10
+  horizon: 100
+  close: 2.0
