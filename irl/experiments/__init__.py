@@ -1,4 +1,4 @@
-"""The thesis's IRL experiments, run by ``python train.py +exp=irl_lqr`` / ``+exp=irl_nls``.
+"""The thesis's IRL experiments, run by ``python train.py +exp=irl_lqr`` / ``+exp=irl_nls`` / ``+exp=irl_ship``.
 
 :func:`run` validates the ``irl`` config group, runs the sweep and only then writes the run
 directory: ``config.yaml``, ``summary.json`` (see docs/irl.md) and the figures.  A bad config or a
@@ -12,7 +12,17 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 
-from .config import check_irl_config
+from .config import check_irl_config as _check_lqr_nls
+
+
+def check_irl_config(c: dict) -> None:
+    """Raise ``ValueError`` naming the first bad key of the ``irl`` group ``c`` (a plain dict): the ship
+    experiment's own checks (:func:`.ship.check_ship_config`) or those of the LQR / NLS."""
+    if isinstance(c, dict) and c.get("experiment") == "ship":
+        from .ship import check_ship_config
+
+        return check_ship_config(c)
+    return _check_lqr_nls(c)
 
 __all__ = ["run", "report", "check_irl_config"]
 
@@ -22,6 +32,7 @@ def run(cfg, run_dir, log=print) -> dict:
     from hcgl_torchrl.runtime.outputs import RunDir
 
     c = OmegaConf.to_container(cfg.irl, resolve=True)
+    ship = isinstance(c, dict) and c.get("experiment") == "ship"
     check_irl_config(c)
     seed, threads = cfg.get("seed", 0), cfg.get("threads", 1)
     if not isinstance(seed, int) or not isinstance(threads, int) or threads < 1:
@@ -29,11 +40,17 @@ def run(cfg, run_dir, log=print) -> dict:
                          f"(threads >= 1)")
     torch.set_num_threads(threads)
     t0 = time.perf_counter()
-    if c["experiment"] == "lqr":
-        from .lqr import run_lqr as runner
+    save = None
+    if ship:
+        from .ship import run_ship
+
+        results, figures, save = run_ship(c, seed, log)
     else:
-        from .nls import run_nls as runner
-    results, figures = runner(c, seed, log)
+        if c["experiment"] == "lqr":
+            from .lqr import run_lqr as runner
+        else:
+            from .nls import run_nls as runner
+        results, figures = runner(c, seed, log)
     wall = time.perf_counter() - t0
     summary = {"exp": cfg.get("exp", f"irl_{c['experiment']}"), "experiment": c["experiment"], "seed": seed,
                "repetitions": c["repetitions"], "counts": c["counts"], "methods": c["methods"],
@@ -42,6 +59,10 @@ def run(cfg, run_dir, log=print) -> dict:
     out.write_text("config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     for name, png in figures.items():
         out.write_bytes(name, png)
+    if save is not None:                      # ship: the largest data set as a replay-buffer folder
+        from .ship_data import save_demonstrations
+
+        summary["results"]["demonstrations"] = str(save_demonstrations(Path(run_dir) / "transitions", *save))
     out.write_summary(summary)
     return summary
 
@@ -59,4 +80,13 @@ def report(summary: dict) -> str:
         lines.append("    " + f"{'N':<22}" + "".join(f"{n:>9d}" for n in counts))
         for m, vals in tab.items():
             lines.append("    " + f"{m:<22}" + "".join(f"{v:>9.4f}" if v is not None else f"{'-':>9}" for v in vals))
+    if summary["experiment"] == "ship":
+        res = summary["results"]
+        lines.append("    " + f"{'theta_R (true reward)':<22}" + "".join(
+            f"{res['theta_R_feature_error'][str(n)]['mean']:>9.4f}" for n in counts))
+        lines.append(f"  time per data set (s) / peak RSS above start (MiB) at N = {counts[-1]}")
+        for m in res["method_time_s"]:
+            mem = res["method_memory"][m][str(counts[-1])]["peak_rss_mib"]
+            lines.append("    " + f"{m:<22}" + f"{res['method_time_s'][m][str(counts[-1])]['mean_s']:>9.3f}"
+                         + (f"{mem:>9.1f}" if mem is not None else f"{'-':>9}"))
     return "\n".join(lines)

@@ -3,10 +3,15 @@ training run:
 
     python -m irl.experiments.generate nls --n 500 --out /tmp/nls_demos     # -> /tmp/nls_demos/transitions
     python -m irl.experiments.generate lqr --dim 2 --n 200 --out /tmp/lqr_demos
+    python -m irl.experiments.generate ship --n 100 --out /tmp/ship_demos   # difficult preset (§5.6.3)
 
 The experts are the thesis's: NLS ``u = theta' x``, ``theta ~ N([6.5178, -2.5994], 0.1 I)``; LQR
 ``u = theta * x`` (diagonal gains) with ``theta ~ N(Riccati gains of omega*, 1e-3 I)`` (``--action-std``
-adds Gaussian action noise).  One trajectory per environment, all steps saved.
+adds Gaussian action noise).  One trajectory per environment, all steps saved.  Ship (difficult preset):
+``theta ~ N(theta_R, 0.1 I)`` over the 3x3x6x2 RBFs, ``theta_R`` trained by REINFORCE first
+(``--iterations``) or read from ``--theta`` (a ``torch.save``d ``[108]`` tensor); the trajectories end at
+the gate, out of the field or after ``--horizon`` steps, and are saved by
+:func:`irl.experiments.ship_data.save_demonstrations` (with each expert's ``theta``).
 """
 from __future__ import annotations
 
@@ -50,18 +55,53 @@ def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_s
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m irl.experiments.generate", description=__doc__.split("\n\n")[0])
-    p.add_argument("env", choices=("nls", "lqr"))
+    p.add_argument("env", choices=("nls", "lqr", "ship"))
     p.add_argument("--n", type=int, default=200, help="number of expert trajectories")
     p.add_argument("--dim", type=int, default=2, choices=(2, 3), help="LQR state dimension")
     p.add_argument("--action-std", type=float, default=0.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="run folder; the buffer goes to <out>/transitions")
+    p.add_argument("--horizon", type=int, default=400, help="ship: episode cut")
+    p.add_argument("--iterations", type=int, default=80, help="ship: REINFORCE iterations for theta_R")
+    p.add_argument("--theta", default=None, help="ship: file with theta_R (skips REINFORCE)")
     a = p.parse_args(argv)
+    if a.env == "ship":
+        return _ship(a)
     from hcgl_torchrl.runtime.outputs import RunDir
 
     td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std)
     path = RunDir(a.out).save_transitions([td])
     print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}")
+    return 0
+
+
+def _ship(a) -> int:
+    from pathlib import Path
+
+    from .common import generator
+    from .ship_data import expert_demonstrations, save_demonstrations
+    from .ship_rl import expert_params, make_env, policy_features, reinforce
+
+    if a.n < 1 or a.horizon < 2 or a.iterations < 0:
+        print("error: --n >= 1, --horizon >= 2 and --iterations >= 0 are required", file=sys.stderr)
+        return 2
+    env = make_env(a.horizon)
+    pf = policy_features(env)
+    if a.theta is not None:
+        theta_R = torch.as_tensor(torch.load(a.theta), dtype=torch.float64).reshape(-1)
+        if theta_R.numel() != pf.n_features:
+            print(f"error: --theta {a.theta} holds {theta_R.numel()} numbers, the policy has {pf.n_features}",
+                  file=sys.stderr)
+            return 2
+    else:
+        theta_R = reinforce(env, pf, torch.zeros(1, pf.n_features, dtype=torch.float64), a.iterations, 20, 0.05,
+                            0.01, 0.99, a.horizon, generator(a.seed, 1), log=print)["theta"][0]
+    theta = expert_params(theta_R, 0.1, (a.n,), generator(a.seed, a.n, 2))
+    demos, term, _ = expert_demonstrations(env, theta, pf, a.horizon, 0.99)
+    path = save_demonstrations(Path(a.out) / "transitions", demos, term)
+    torch.save(theta_R, Path(a.out) / "theta_R.pt")
+    print(f"saved {a.n} ship expert trajectories ({int(demos.lengths.sum())} steps) to {path}; theta_R to "
+          f"{Path(a.out) / 'theta_R.pt'}")
     return 0
 
 

@@ -38,7 +38,7 @@ from hcgl_torchrl.learners.steps import AdaptiveStep
 
 from ..phase2.gradients import reinforce_matrix
 
-__all__ = ["make_env", "policy_features", "reward_features", "rollout", "reinforce"]
+__all__ = ["make_env", "policy_features", "reward_features", "TileIndex", "rollout", "reinforce", "expert_params"]
 
 
 def make_env(horizon: int = 400, **overrides) -> ShipSteeringEnv:
@@ -190,10 +190,6 @@ def reinforce(env, pfeat, theta0: torch.Tensor, iterations: int, n_episodes: int
             log(f"  REINFORCE it {it:4d}: mean J {float(J.mean()):10.2f}, mean length "
                 f"{float(out['length'].double().mean()):6.1f}")
     return {"theta": theta, "curve": torch.stack(curve) if curve else torch.zeros(0, R, dtype=torch.float64)}
-
-
-def discount_weights(gamma: float, T: int) -> torch.Tensor:
-    return float(gamma) ** torch.arange(T, dtype=torch.float64)
 
 
 def expert_params(mean: torch.Tensor, var: float, shape, generator: torch.Generator) -> torch.Tensor:

@@ -76,6 +76,13 @@ def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_
     n = np.linalg.norm(M)
     Q = (M.T @ M) / (n * n if n > 0 else 1.0)
     w = simplex_qp(M)
+    ev = np.linalg.eigvalsh(np.einsum("k,kpq->pq", w, H))
+    if ev[-1] <= -eps + tol * max(1.0, eps):
+        return w                                              # the unconstrained optimum already complies
+    # feasibility first (an LP, cheap): the cutting-plane QPs approach an infeasible bound only slowly
+    best, at = min_lambda_max_cuts(H)
+    if best - 1e-7 * max(1.0, abs(best)) > -eps:
+        _raise_infeasible(eps, best, at)
     rows = []
     for _ in range(max_iter):
         ev, V = _top(np.einsum("k,kpq->pq", w, H), -eps, cuts_per_iter)
@@ -91,14 +98,16 @@ def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_
         if np.max(A @ x) > -eps + 1e-6 * max(1.0, eps):       # the relaxation itself has no feasible point
             break
         w = x
-    best, at = min_lambda_max_cuts(H)
+    raise IRLSolverError(
+        f"the Hessian-constrained QP (lambda_max(H(omega)) <= -{eps:g}) did not converge in {max_iter} cutting-plane "
+        f"iterations although the bound is reachable (lowest lambda_max {best:.4g}); relax it slightly", "hessian", best)
+
+
+def _raise_infeasible(eps, best, at):
     hint = (f"lower irl.constraints.hessian.eps below {-best:.3g}" if best < 0 else
-            "no weights on the simplex make the Hessian negative definite with these features; add trajectories, "
-            "change the reward features, or use the curvature heuristic")
-    if best <= -eps:
-        raise IRLSolverError(
-            f"the Hessian-constrained QP (lambda_max(H(omega)) <= -{eps:g}) did not converge in {max_iter} cutting-plane "
-            f"iterations although the bound is reachable (lowest lambda_max {best:.4g}); relax it slightly", "hessian", best)
+            "no weights on the simplex make the Hessian negative definite with these features (with fewer "
+            "trajectories than policy parameters the estimate is singular); add trajectories, change the reward "
+            "features, or use the curvature heuristic")
     raise IRLSolverError(
         f"the Hessian constraint lambda_max(H(omega)) <= -{eps:g} is infeasible: the lowest largest eigenvalue "
         f"reachable on the simplex is {best:.4g} (at omega = {np.round(at, 4).tolist()[:8]}...); relax it: {hint}",

@@ -14,11 +14,14 @@ from irl_helpers import compose, run_train
 ROOT = Path(__file__).resolve().parents[2]
 IRL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("irl_*.yaml"))
 TINY = {"irl_lqr": ["irl.counts=[10,20]", "irl.repetitions=2", "irl.dims=[2]"],
-        "irl_nls": ["irl.counts=[20]", "irl.repetitions=2", "irl.imitator.n=[9,9]", "irl.imitator.rollouts=2"]}
+        "irl_nls": ["irl.counts=[20]", "irl.repetitions=2", "irl.imitator.n=[9,9]", "irl.imitator.rollouts=2"],
+        "irl_ship": ["irl.counts=[10]", "irl.repetitions=1", "irl.horizon=40", "irl.expert.reinforce.iterations=2",
+                     "irl.imitator.iterations=2", "irl.classifiers.iterations=5", "irl.rbf_variant.methods=[]",
+                     "irl.expert.policy_rbf=[2,2,2,1]"]}
 
 
 def test_the_irl_experiments_are_known():
-    assert IRL_EXPS == ["irl_lqr", "irl_nls"]
+    assert IRL_EXPS == ["irl_lqr", "irl_nls", "irl_ship"]
 
 
 @pytest.mark.parametrize("exp", IRL_EXPS)
@@ -40,7 +43,7 @@ def _means(s):
     r = s["results"]
     if s["experiment"] == "lqr":
         return [v for p in r["problems"].values() for m in p["mean_error"].values() for v in m]
-    return [v for m in r["mean_feature_error"].values() for v in m]
+    return [v for m in r["mean_feature_error"].values() for v in m if v is not None]   # (a failed constraint: None)
 
 
 @pytest.mark.parametrize("override,key", [
