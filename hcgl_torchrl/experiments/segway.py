@@ -339,10 +339,13 @@ def evaluate_run_dir(run_dir, epochs=None, envs: int = 100, per_env: int = 1, se
 
 
 # ---------------------------------------------------------------------- sequential reference (diagnostic)
+REFERENCE_AGENTS = ("rwr_rwr", "reps_rwr", "flat_rwr", "flat_reps")
+
+
 @torch.no_grad()
-def synchronous_reference(agent: str = "rwr_rwr", runs: int = 10, epochs: int = 25, seed: int = 0,
-                          dtype=torch.float32, env_kwargs: dict | None = None, eval_epochs=(0, 1, 2, 3, 5, 10, 15, 20, 25),
-                          log=None) -> dict:
+def synchronous_reference(agent="rwr_rwr", runs: int = 10, epochs: int = 25, seed: int = 0,
+                          dtype=torch.float32, env_kwargs: dict | None = None,
+                          eval_epochs=(0, 1, 2, 3, 5, 10, 15, 20, 25), log=None) -> dict:
     """The thesis protocol without the graph, in *synchronous waves* (a diagnostic, not the experiment).
 
     Each run's 25 environments start an episode together with parameters drawn from the current
@@ -350,32 +353,43 @@ def synchronous_reference(agent: str = "rwr_rwr", runs: int = 10, epochs: int = 
     25 episodes and C_H on every two waves (50 episodes) after its ``freeze`` epochs: exactly the
     batches of the original's one sequential environment, whatever the episode lengths.  Policies,
     rewards, learners and settings are those of :func:`hcgl_agent` / :func:`flat_agent`
-    (``agent``: ``rwr_rwr``, ``reps_rwr``, ``flat_rwr`` or ``flat_reps``), the env is stepped directly
+    (``agent``: ``rwr_rwr``, ``reps_rwr``, ``flat_rwr`` or ``flat_reps``, or a tuple of them, run
+    side by side in one batch with the same seeds as alone), the env is stepped directly
     (``SegwayEnv._dynamics``).  An epoch is 4 training waves (100 episodes); J and L at the epochs in
     ``eval_epochs`` are the means of one extra wave (25 sampled episodes per run).  Returns
-    ``{epoch: (J_mean, J_std, L_mean)}`` over runs.  Differs from the graph only in the batching of
-    episodes into updates, which is what docs/segway.md uses it to show.
+    ``{epoch: (J_mean, J_std, L_mean)}`` over runs (for a tuple: ``{agent: that}``), and under
+    ``"final"`` the last epoch's per-run J of the distributions' *mean* parameters (one deterministic
+    episode), the mean std of each distribution and its mean.  Differs from the graph only in the
+    batching of episodes into updates, which is what docs/segway.md uses it to show.
     """
     from ..learners.reps import reps_weights
     from ..policies import DiagonalGaussianDistribution
 
-    if agent not in ("rwr_rwr", "reps_rwr", "flat_rwr", "flat_reps"):
-        raise ValueError(f"synchronous_reference: agent must be rwr_rwr, reps_rwr, flat_rwr or flat_reps; got {agent!r}")
-    R, E, flat = runs, 25, agent.startswith("flat")
-    env = SegwayEnv([R * E], dtype=dtype, **(env_kwargs or {}))
+    names = (agent,) if isinstance(agent, str) else tuple(agent)
+    for a in names:
+        if a not in REFERENCE_AGENTS:
+            raise ValueError(f"synchronous_reference: agent must be one of {REFERENCE_AGENTS} or a tuple of "
+                             f"them; got {a!r}")
+    A, R, E = len(names), runs, 25
+    env = SegwayEnv([A * R * E], dtype=dtype, **(env_kwargs or {}))
     gamma, T = env.gamma, env.horizon
-    if flat:
-        D = DiagonalGaussianDistribution([0.0] * 4, [2.0] * 4, n_runs=R, seed=seed, unbiased=True)
-    else:
-        DH = DiagonalGaussianDistribution([0.0], [0.02], n_runs=R, seed=seed, unbiased=True)
-        DL = DiagonalGaussianDistribution([0.0] * 3, [2.0] * 3, n_runs=R, seed=seed + 7919, unbiased=True)
+    dists = []
+    for a in names:
+        if a.startswith("flat"):
+            dists.append({"D": DiagonalGaussianDistribution([0.0] * 4, [2.0] * 4, n_runs=R, seed=seed, unbiased=True)})
+        else:
+            dists.append({"H": DiagonalGaussianDistribution([0.0], [0.02], n_runs=R, seed=seed, unbiased=True),
+                          "L": DiagonalGaussianDistribution([0.0] * 3, [2.0] * 3, n_runs=R, seed=seed + 7919,
+                                                            unbiased=True)})
     low_r, pol = LowReward(), SegwayFlatPolicy()
 
-    def wave(theta):  # [R, E, 4] -> env J, low J, L  [R, E]
-        th = theta.reshape(R * E, 4).to(dtype)
-        x = env.reset()["observation"]
-        alive = torch.ones(R * E, dtype=torch.bool)
-        J, JL, L = (torch.zeros(R * E, dtype=torch.float64) for _ in range(3))
+    def wave(theta):  # [A, R, n, 4] -> env J, low J, L  [A, R, n]
+        n = theta.shape[2]
+        th = theta.reshape(-1, 4).to(dtype)
+        N = th.shape[0]
+        x = env.reset()["observation"][:N]
+        alive = torch.ones(N, dtype=torch.bool)
+        J, JL, L = (torch.zeros(N, dtype=torch.float64) for _ in range(3))
         g = 1.0
         for _ in range(T):
             x, r, term = env._dynamics(x, pol.act_with(x, th))
@@ -389,50 +403,63 @@ def synchronous_reference(agent: str = "rwr_rwr", runs: int = 10, epochs: int = 
             if not bool(alive.any()):
                 break
             x = torch.where(alive[:, None], x, torch.zeros_like(x))
-        return J.reshape(R, E), JL.reshape(R, E), L.reshape(R, E)
+        return tuple(v.reshape(A, R, n) for v in (J, JL, L))
 
     def fit(dist, theta, J, algo, beta, eps=5e-2):
         w = torch.exp(beta * (J - J.max(-1, keepdim=True).values)) if algo == "rwr" else reps_weights(J, eps)[0]
         dist.set_params(dist.mle(theta, w))
 
-    def draw():
-        return D.sample(E) if flat else torch.cat([DH.sample(E), DL.sample(E)], -1)
+    def draw():  # [A, R, E, 4] and the parts
+        parts = [(d["D"].sample(E),) if "D" in d else (d["H"].sample(E), d["L"].sample(E)) for d in dists]
+        return torch.stack([torch.cat(pp, -1) for pp in parts]), parts
 
-    out, buf = {}, []
+    out = {a: {} for a in names}
+    bufs = [[] for _ in names]
     for epoch in range(epochs + 1):
         for _ in range(4 if epoch > 0 else 0):
-            if flat:
-                th = D.sample(E)
-                J, _, _ = wave(th)
-                fit(D, th, J, agent[5:], 2e-3)
-                continue
-            thh, thl = DH.sample(E), DL.sample(E)
-            J, JL, _ = wave(torch.cat([thh, thl], -1))
-            fit(DL, thl, JL, "rwr", 2e-3)
-            if epoch > 2:                       # C_H frozen for training epochs 1 and 2
-                buf.append((thh, J))
-                if len(buf) == 2:
-                    fit(DH, torch.cat([b[0] for b in buf], 1), torch.cat([b[1] for b in buf], 1), agent[:4], 1e-2)
-                    buf = []
+            theta, parts = draw()
+            J, JL, _ = wave(theta)
+            for i, (a, d, pp) in enumerate(zip(names, dists, parts)):
+                if "D" in d:
+                    fit(d["D"], pp[0], J[i], a[5:], 2e-3)
+                    continue
+                fit(d["L"], pp[1], JL[i], "rwr", 2e-3)
+                if epoch > 2:                       # C_H frozen for training epochs 1 and 2
+                    bufs[i].append((pp[0], J[i]))
+                    if len(bufs[i]) == 2:
+                        fit(d["H"], torch.cat([b[0] for b in bufs[i]], 1), torch.cat([b[1] for b in bufs[i]], 1),
+                            a[:4], 1e-2)
+                        bufs[i] = []
         if epoch in eval_epochs or epoch == epochs:
-            J, _, L = wave(draw())
-            Jr = J.mean(1)
-            out[epoch] = (float(Jr.mean()), float(Jr.std()), float(L.mean()))
-            if log is not None:
-                log(f"{agent} e{epoch}: J {out[epoch][0]:.0f} +- {out[epoch][1]:.0f}, L {out[epoch][2]:.0f}")
-    return out
+            J, _, L = wave(draw()[0])
+            for i, a in enumerate(names):
+                Jr = J[i].mean(1)
+                out[a][epoch] = (float(Jr.mean()), float(Jr.std()), float(L[i].mean()))
+                if log is not None:
+                    log(f"{a} e{epoch}: J {out[a][epoch][0]:.0f} +- {out[a][epoch][1]:.0f}, L {out[a][epoch][2]:.0f}")
+    mean = torch.stack([d["D"].mean() if "D" in d else torch.cat([d["H"].mean(), d["L"].mean()], -1) for d in dists])
+    Jm, _, Lm = wave(mean.unsqueeze(2))
+    for i, (a, d) in enumerate(zip(names, dists)):
+        out[a]["final"] = {"J_at_mean": Jm[i, :, 0].tolist(), "L_at_mean": Lm[i, :, 0].tolist(),
+                           "mean": mean[i].tolist(), "std": {k: v.std().mean(-1).tolist() for k, v in d.items()}}
+        if log is not None:
+            log(f"{a} final: J at the mean parameters {float(Jm[i].mean()):.0f} +- {float(Jm[i].std()):.0f}, "
+                f"L {float(Lm[i].mean()):.0f}; mean std {({k: round(sum(v) / len(v), 4) for k, v in out[a]['final']['std'].items()})}")
+    return out[names[0]] if isinstance(agent, str) else out
 
 
 if __name__ == "__main__":
     # python -m hcgl_torchrl.experiments.segway <run dir> [epoch ...]   (evaluate_run_dir)
-    # python -m hcgl_torchrl.experiments.segway --reference rwr_rwr|reps_rwr|flat_rwr|flat_reps
+    # python -m hcgl_torchrl.experiments.segway --reference rwr_rwr[,reps_rwr,flat_rwr,flat_reps] [out.json]
     import json
     import sys
     from pathlib import Path
 
     torch.set_num_threads(1)
     if sys.argv[1] == "--reference":
-        synchronous_reference(sys.argv[2], log=lambda m: print(m, flush=True))
+        res = synchronous_reference(tuple(sys.argv[2].split(",")), log=lambda m: print(m, flush=True))
+        if len(sys.argv) > 3:
+            Path(sys.argv[3]).write_text(json.dumps(res, indent=1) + "\n")
         raise SystemExit
     run_dir, eps = sys.argv[1], [int(e) for e in sys.argv[2:]] or None
     res = evaluate_run_dir(run_dir, eps)

@@ -124,3 +124,19 @@ def test_one_low_level_update_per_wave_from_that_waves_episodes():
     mu = agent.block("C_L").policy.distribution.mean()
     assert not torch.allclose(mu, mu0)
     assert torch.allclose(mu, expected, rtol=1e-6, atol=1e-9)
+
+
+def test_synchronous_reference_side_by_side_equals_alone():
+    """Agents run side by side in one batch give the results they give alone (same seeds), and a
+    bad agent name is named."""
+    from hcgl_torchrl.experiments.segway import synchronous_reference
+
+    kw = dict(runs=2, epochs=1, eval_epochs=(0, 1), env_kwargs={"horizon": 40}, dtype=torch.float64)
+    both = synchronous_reference(("rwr_rwr", "flat_reps"), **kw)
+    for a in ("rwr_rwr", "flat_reps"):
+        alone = synchronous_reference(a, **kw)
+        for e in (0, 1):
+            assert alone[e] == pytest.approx(both[a][e], rel=1e-9)
+        assert torch.allclose(torch.tensor(alone["final"]["mean"]), torch.tensor(both[a]["final"]["mean"]), rtol=1e-9)
+    with pytest.raises(ValueError, match="agent must be one of"):
+        synchronous_reference("rwr", **kw)
