@@ -428,7 +428,7 @@ def synchronous_reference(agent="rwr_rwr", runs: int = 10, epochs: int = 25, see
                     bufs[i].append((pp[0], J[i]))
                     if len(bufs[i]) == 2:
                         fit(d["H"], torch.cat([b[0] for b in bufs[i]], 1), torch.cat([b[1] for b in bufs[i]], 1),
-                            a[:4], 1e-2)
+                            a.split("_")[0], 1e-2)
                         bufs[i] = []
         if epoch in eval_epochs or epoch == epochs:
             J, _, L = wave(draw()[0])

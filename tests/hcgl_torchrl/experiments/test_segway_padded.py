@@ -140,3 +140,19 @@ def test_synchronous_reference_side_by_side_equals_alone():
         assert torch.allclose(torch.tensor(alone["final"]["mean"]), torch.tensor(both[a]["final"]["mean"]), rtol=1e-9)
     with pytest.raises(ValueError, match="agent must be one of"):
         synchronous_reference("rwr", **kw)
+
+
+def test_synchronous_reference_high_level_learner_follows_the_pair():
+    """C_H is frozen for 2 epochs (the pairs agree up to epoch 2) and then fitted by the pair's own
+    high-level learner: RWR/RWR and REPS/RWR part at epoch 3 (an earlier version fitted REPS for both)."""
+    from hcgl_torchrl.experiments.segway import synchronous_reference
+
+    kw = dict(runs=2, epochs=3, eval_epochs=(2, 3), env_kwargs={"horizon": 40}, dtype=torch.float64)
+    out = synchronous_reference(("rwr_rwr", "reps_rwr"), **kw)
+    assert out["rwr_rwr"][2] == pytest.approx(out["reps_rwr"][2], rel=1e-12)
+    h_rwr = torch.tensor(out["rwr_rwr"]["final"]["mean"])[:, 0]
+    h_reps = torch.tensor(out["reps_rwr"]["final"]["mean"])[:, 0]
+    assert not torch.allclose(h_rwr, h_reps)
+    # RWR with beta_high = 1e-2 on returns thousands apart puts the mean on (near) one draw; the
+    # KL-bounded REPS step of eps = 0.05 moves it by a fraction of its std 0.02 from 0
+    assert float(h_reps.abs().max()) < 0.02
