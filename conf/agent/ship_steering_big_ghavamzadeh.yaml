@@ -28,9 +28,11 @@ low:
   sigma: 0.03
   n_tilings: 3
   n_tiles: [5, 5, 10]
-  # GPOMDP: fixed learning rate (step: fixed) or norm-bounded step eps = lr (step: adaptive).
+  # GPOMDP: norm-bounded step eps = lr (step: adaptive, our default) or the thesis's fixed
+  # learning rate (step: fixed), with which the std blows up from 0.03 to ~4000 in three updates
+  # (see hcgl_torchrl/experiments/ghavamzadeh.py).
   lr: 0.08
-  step: fixed
+  step: adaptive
   # update after this many induced episodes *(orig)*
   fit_every: 50
   gamma: 0.99

@@ -50,9 +50,15 @@ Where the thesis text leaves things open, what we chose (*interpretation*):
   the lowest direction (Q starts at 0; rewards are negative, so tried directions fall below untried
   ones).
 * C_plus / C_cross: diagonal Gaussian, mean linear in the tiles, *learned* std starting at 0.03
-  ("initial standard deviation"), GPOMDP with the fixed learning rate 0.08 (``low.step: fixed``;
-  ``adaptive`` gives the norm-bounded step of §3.9.1 with ``eps = lr``), fit every 50 induced
-  episodes *(orig)*, gamma 0.99.  The tiles are ``Tiles.generate(3, [5, 5, 10])`` over
+  ("initial standard deviation"), GPOMDP fit every 50 induced episodes *(orig)*, gamma 0.99.
+  Departure: the step is the norm-bounded one of §3.9.1 with ``eps = 0.08`` (``low.step:
+  adaptive``, the default) rather than the thesis's "learning rate fixed at 0.08" (``low.step:
+  fixed``).  With the fixed rate the first GPOMDP gradients have norms of about 2000 (scores
+  ``~1/sigma = 33`` per step times returns of +-100), so the first update moves the parameters by
+  about 170 and the std from 0.03 to about 140, and after three updates to about 3900: a random
+  bang-bang rudder that no longer learns (straight subtask alone, 2 runs x 50 envs, 12 batches of 150
+  steps: subtask return -87 -> -91).  With the adaptive step (``||delta|| = sqrt(0.08) = 0.28``) the
+  same check goes from -87 to about -62 .. -68.  The tiles are ``Tiles.generate(3, [5, 5, 10])`` over
   ``[0, 150]^2 x [-pi, pi]``; the subtask state may leave the box on the last step, where the tiles
   clamp.
 * Departure: a safety horizon ``low.horizon`` (default 300 steps) on the low-level episode, which
@@ -237,7 +243,7 @@ DEFAULT_HIGH = {"n_tiles": 20, "gamma": 0.99, "lam": 0.9, "lr": 0.08, "traces": 
                 "gate_reward": 100.0}
 """C_H settings (thesis §4.3.1; lr 0.08 *(orig)*)."""
 
-DEFAULT_LOW = {"sigma": 0.03, "lr": 0.08, "step": "fixed", "fit_every": 50, "gamma": 0.99, "n_tilings": 3,
+DEFAULT_LOW = {"sigma": 0.03, "lr": 0.08, "step": "adaptive", "fit_every": 50, "gamma": 0.99, "n_tilings": 3,
                "n_tiles": [5, 5, 10], "horizon": 300}
 """C_plus / C_cross settings (thesis §4.3.1; 3 tilings and fit every 50 *(orig)*)."""
 

@@ -1,0 +1,70 @@
+"""Figures of docs/ship_steering_big.md from run directories (their metrics.csv).
+
+    python docs/figures/ship_big_plot.py HCGL=/tmp/runs/big_hcgl Ghavamzadeh=/tmp/runs/big_gh
+
+writes docs/figures/ship_big_{J,L}.png: the mean over runs per epoch (band: +- one std over runs) of
+every labelled run directory (the overlay of thesis Fig. 4.4), and the original code's learning curve
+of REFERENCE §3 (J at epochs 0/1/5/10/20/49) and final L as markers.
+"""
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+OUT = Path(__file__).resolve().parent
+ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
+ORIGINAL_J = {"HCGL": [-98.9, -97.9, -97.6, -96.0, -90.8, -87.5],
+              "Ghavamzadeh": [-98.9, -98.0, -96.0, -94.7, -93.5, -92.9]}
+ORIGINAL_FINAL_L = {"HCGL": 244, "Ghavamzadeh": 163}
+
+
+def load(run_dir: str) -> dict[str, np.ndarray]:
+    """metrics.csv -> {"epoch": [n], "J": [runs, n], "L": [runs, n]}."""
+    rows = list(csv.DictReader(open(Path(run_dir) / "metrics.csv")))
+    epochs = sorted({int(r["epoch"]) for r in rows})
+    runs = sorted({int(r["run"]) for r in rows})
+    out = {"epoch": np.array(epochs)}
+    for key in ("J", "L"):
+        a = np.full((len(runs), len(epochs)), np.nan)
+        for r in rows:
+            a[runs.index(int(r["run"])), epochs.index(int(r["epoch"]))] = float(r[key])
+        out[key] = a
+    return out
+
+
+def main(args: list[str]) -> None:
+    if not args or any("=" not in a for a in args):
+        raise SystemExit("usage: ship_big_plot.py LABEL=RUN_DIR [LABEL=RUN_DIR ...]")
+    data = {a.split("=", 1)[0]: load(a.split("=", 1)[1]) for a in args}
+    for key, ylabel in (("J", "J (discounted return, eval)"), ("L", "L (episode length, eval)")):
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for label, d in data.items():
+            m = d[key].mean(0)
+            s = d[key].std(0, ddof=1) if d[key].shape[0] > 1 else 0 * m
+            line, = ax.plot(d["epoch"], m, "-o", ms=3, label=f"{label} ({d[key].shape[0]} runs)")
+            ax.fill_between(d["epoch"], m - s, m + s, color=line.get_color(), alpha=0.2)
+            if key == "J" and label in ORIGINAL_J:
+                ax.plot(ORIGINAL_EPOCHS, ORIGINAL_J[label], "x--", color=line.get_color(), alpha=0.7,
+                        label=f"{label} original")
+            if key == "L" and label in ORIGINAL_FINAL_L:
+                ax.plot([49], [ORIGINAL_FINAL_L[label]], "x", color=line.get_color(), ms=8,
+                        label=f"{label} original final")
+        ax.set_xlabel("epoch (800 training episodes each)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"Ship steering, big field: {key}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(OUT / f"ship_big_{key}.png", dpi=110)
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
