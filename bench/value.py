@@ -22,7 +22,14 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
+import sys
 import time
+
+if "--no-thp" not in sys.argv:
+    # PyTorch's CPU allocator: transparent huge pages for tensors >= 2 MB (read once, at the first such
+    # allocation, so it must be set before torch allocates).  Process-wide: every case below gets it.
+    os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")
 
 import torch
 import torch.nn.functional as F
@@ -118,6 +125,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds (best kept)")
     ap.add_argument("--fill", type=int, default=20_000, help="transitions per run in the replay buffers")
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1: the shared-machine rule)")
+    ap.add_argument("--no-thp", action="store_true", help="leave THP_MEM_ALLOC_ENABLE unset (4 KB pages)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     R = 25
@@ -142,7 +150,8 @@ def main(argv=None):
     out = {k: round(v, 2) for k, v in best.items()}
     out["r1_ratio"] = round(best["r1_updates_per_s"] / best["r1_plain_torch_updates_per_s"], 3)
     out["r25_speedup"] = round(best["r25_updates_per_s_total"] / best["r25_sequential_updates_per_s_total"], 3)
-    out.update(threads=torch.get_num_threads(), network="4-300-300-9 ReLU", batch=BATCH, runs=R)
+    out.update(threads=torch.get_num_threads(), thp=os.environ.get("THP_MEM_ALLOC_ENABLE", "0"),
+               network="4-300-300-9 ReLU", batch=BATCH, runs=R)
     print(json.dumps(out))
     return out
 

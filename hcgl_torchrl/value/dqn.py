@@ -28,6 +28,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
 
 from .actor import StackedQValueActor
 from .exploration import GreedyModule
+from .memory import keep_freed_memory
 from .networks import StackedMLP
 from .policy import QPolicy
 from .replay import RunReplayBuffer
@@ -116,6 +117,7 @@ class DQNLearner:
     def __init__(self, in_dim: int, n_actions: int, n_runs: int = 1, config: DQNConfig | None = None,
                  exploration=None, qnet: torch.nn.Module | None = None, **overrides):
         self.cfg = cfg = replace(config or DQNConfig(), **overrides)
+        keep_freed_memory()            # process-wide: no page faults on the update's large temporaries
         self.in_dim, self.n_actions, self.n_runs = int(in_dim), int(n_actions), int(n_runs)
         self.qnet = qnet if qnet is not None else StackedMLP(n_runs, in_dim, n_actions, cfg.hidden, seed=cfg.seed)
         self.actor = StackedQValueActor(self.qnet, in_key=self.keys.observation)

@@ -1,11 +1,20 @@
 """Q-functions with a leading run dimension: ``R`` independent approximators evaluated together.
 
 * :class:`StackedMLP` — ``R`` MLPs whose parameters are stacked (``W_l`` ``[R, in, out]``,
-  ``b_l`` ``[R, 1, out]``) and applied with batched matrix products (``torch.baddbmm``).  Run ``r``'s
+  ``b_l`` ``[R, 1, out]``) and applied with batched matrix products (``torch.bmm``).  Run ``r``'s
   output depends only on run ``r``'s parameters and inputs, and any elementwise optimiser (SGD,
   RMSprop, Adam) updates each run as if it were alone.  ``bench.value`` compares it with
   ``torch.func.stack_module_state`` + ``vmap(functional_call)`` (same ``bmm`` underneath): the
-  explicit form measured slightly faster.
+  explicit form measured faster.
+
+  With gradients on, the whole MLP is one ``torch.autograd.Function`` (:class:`_StackedMLPFunction`)
+  with a hand-written backward (the textbook one: ``dW = h^T g``, ``db = sum g``, ``g <- g W^T``
+  masked by the activation's derivative); forward without gradients (target network, acting) and
+  the backward's hidden-layer gradients reuse scratch buffers instead of fresh ``[R, N, H]``
+  tensors, and bias + ReLU is one fused in-place kernel.  At ``R = 25`` the autograd graph of
+  ``baddbmm``/``relu`` allocated and swept ``[25, 500, 300]`` tensors (15 MB, out of L2) about a
+  dozen times per update; ``bench.value`` measured this form ~10% faster per update (see
+  ``docs/value.md``).  Gradients equal autograd's (tested against ``nn.Sequential``).
 * :class:`LinearQ` — ``Q(x, .) = phi(x)^T W_r`` with ``W`` ``[R, F, A]`` (zeros at start), for
   Q(lambda) with tile features (``phi``: e.g. :class:`hcgl_torchrl.features.Tiles` with one-hot
   output, as the learner's ``features`` or as a function block in front of the control block).
@@ -37,6 +46,118 @@ def _out_shape(x: torch.Tensor, n: int) -> tuple:
     return (*x.shape[:-1], n)
 
 
+_add_relu_ = torch.ops.aten._add_relu_.Tensor            # h <- max(h + b, 0), one pass
+_relu_grad_ = torch.ops.aten.threshold_backward.grad_input
+_tanh_grad_ = torch.ops.aten.tanh_backward.grad_input
+
+
+class _Scratch:
+    """Reusable flat buffers by slot (grown to the largest request, viewed to the shape asked).
+
+    Not module state: copies and pickles of the module start empty."""
+
+    def __init__(self):
+        self.bufs = {}
+
+    def get(self, slot: int, shape: tuple, dtype: torch.dtype) -> torch.Tensor:
+        n = math.prod(shape)
+        buf = self.bufs.get((slot, dtype))
+        if buf is None or buf.numel() < n:
+            buf = self.bufs[(slot, dtype)] = torch.empty(n, dtype=dtype)
+        return buf[:n].view(shape)
+
+    def __deepcopy__(self, memo):
+        return _Scratch()
+
+    def __getstate__(self):
+        return {"bufs": {}}
+
+
+def _layers(x, weights, biases, activation, scratch, save: bool):
+    """The MLP on ``x`` ``[R, N, d]``; returns ``(x1, hidden, q)``.
+
+    Layer forms (each measured fastest for its shape with MKL at one thread, per run of
+    ``[500, 4] -> 300 -> 300 -> 9``: see ``docs/value.md``):
+
+    * first hidden layer: the bias folded into the product, ``[x, 1] @ [W; b]`` (``x1``, the
+      augmented input, is kept for the backward pass, where ``x1^T g`` gives ``dW`` and ``db`` in one
+      product), then the activation in place;
+    * other hidden layers: ``bmm`` then bias + activation in place (one fused kernel for ReLU);
+    * output layer: ``q^T = W^T h^T`` (``[R, out, N]``: ~40% faster than ``h @ W`` for ``out = 9``),
+      plus the bias, returned ``[R, N, out]`` contiguous.
+
+    Hidden activations are fresh tensors when ``save`` (kept for the backward pass), else scratch
+    buffers (slots 0/1, alternating)."""
+    L = len(weights)
+    R, N = x.shape[0], x.shape[1]
+    x1, hs, h = None, [], x
+    for k in range(L - 1):
+        shape = (R, N, weights[k].shape[2])
+        out = torch.empty(shape, dtype=h.dtype) if save else scratch.get(k % 2, shape, h.dtype)
+        if k == 0:
+            x1 = torch.cat([x, x.new_ones(R, N, 1)], 2)
+            torch.bmm(x1, torch.cat([weights[0], biases[0]], 1), out=out)
+            out.relu_() if activation == "relu" else out.tanh_()
+        elif activation == "relu":
+            _add_relu_(torch.bmm(h, weights[k], out=out), biases[k])
+        else:
+            torch.bmm(h, weights[k], out=out).add_(biases[k]).tanh_()
+        hs.append(out)
+        h = out
+    q = torch.bmm(weights[-1].transpose(1, 2), h.transpose(1, 2)).transpose(1, 2).add(biases[-1])
+    return x1, hs, q.contiguous()
+
+
+class _StackedMLPFunction(torch.autograd.Function):
+    """Forward and backward of :class:`StackedMLP` as one autograd node (no double backward).
+
+    Backward, layer ``k`` from the top with ``g = dLoss/d(pre-activation)``: ``dW_k = h_{k-1}^T g``
+    (output layer: ``(g^T h_{k-1})^T``; first layer: from ``[x, 1]^T g``, which also gives
+    ``db_0``), ``db_k = sum_n g``, then ``g <- (g W_k^T) * act'(h_{k-1})`` in a scratch buffer."""
+
+    @staticmethod
+    def forward(ctx, x, module, *params):
+        L = len(params) // 2
+        weights, biases = params[:L], params[L:]
+        x1, hs, q = _layers(x, weights, biases, module.activation, module._scratch, save=True)
+        ctx.save_for_backward(x, x1, *weights, *hs)
+        ctx.activation, ctx.scratch, ctx.L = module.activation, module._scratch, L
+        return q
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, g):
+        L = ctx.L
+        saved = ctx.saved_tensors
+        x, x1, weights, hs = saved[0], saved[1], saved[2:L + 2], saved[L + 2:]
+        gw, gb = [None] * L, [None] * L
+        g = g.contiguous()
+        gx = None
+        d = x.shape[2]
+        for k in reversed(range(L)):
+            h_in = x if k == 0 else hs[k - 1]
+            if k == L - 1:
+                gw[k] = torch.bmm(g.transpose(1, 2), h_in).transpose(1, 2).contiguous()
+                gb[k] = g.sum(1, keepdim=True)
+            elif k == 0:
+                gwb = torch.bmm(x1.transpose(1, 2), g)
+                gw[k], gb[k] = gwb[:, :d].contiguous(), gwb[:, d:].contiguous()
+            else:
+                gw[k] = torch.bmm(h_in.transpose(1, 2), g)
+                gb[k] = g.sum(1, keepdim=True)
+            if k > 0:
+                gin = ctx.scratch.get(k % 2, h_in.shape, g.dtype)
+                torch.bmm(g, weights[k].transpose(1, 2), out=gin)
+                if ctx.activation == "relu":
+                    _relu_grad_(gin, h_in, 0, grad_input=gin)
+                else:
+                    _tanh_grad_(gin, h_in, grad_input=gin)
+                g = gin
+            elif ctx.needs_input_grad[0]:
+                gx = torch.bmm(g, weights[0].transpose(1, 2))
+        return (gx, None, *gw, *gb)
+
+
 class StackedMLP(nn.Module):
     """``R`` independent MLPs ``in_dim -> hidden... -> out_dim`` (ReLU or tanh between layers).
 
@@ -60,6 +181,7 @@ class StackedMLP(nn.Module):
             b = (torch.rand(self.n_runs, 1, fan_out, generator=g, dtype=dtype) * 2 - 1) * bound
             self.weights.append(nn.Parameter(w))
             self.biases.append(nn.Parameter(b))
+        self._scratch = _Scratch()
 
     @classmethod
     def from_sequentials(cls, nets: Sequence[nn.Sequential], activation: str = "relu") -> "StackedMLP":
@@ -74,13 +196,13 @@ class StackedMLP(nn.Module):
         return out
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h = _as_runs(x.to(self.weights[0].dtype), self.n_runs, "StackedMLP")
-        last = len(self.weights) - 1
-        for k, (w, b) in enumerate(zip(self.weights, self.biases)):
-            h = torch.baddbmm(b, h, w)
-            if k < last:
-                h = torch.relu_(h) if self.activation == "relu" else torch.tanh(h)
-        return h.reshape(_out_shape(x, self.out_dim))
+        weights, biases = list(self.weights), list(self.biases)
+        h = _as_runs(x.to(weights[0].dtype), self.n_runs, "StackedMLP").contiguous()
+        if torch.is_grad_enabled() and (h.requires_grad or any(p.requires_grad for p in weights + biases)):
+            q = _StackedMLPFunction.apply(h, self, *weights, *biases)
+        else:
+            q = _layers(h, weights, biases, self.activation, self._scratch, save=False)[2]
+        return q.reshape(_out_shape(x, self.out_dim))
 
 
 class LinearQ(nn.Module):

@@ -183,11 +183,20 @@ class RunReplayBuffer(TensorDictReplayBuffer):
     def sample_runs(self) -> TensorDictBase:
         """``[R, batch_size]`` transitions, row ``r`` from run ``r`` only.
 
-        The learners' fast path: sampler then storage, as ``sample()`` does, without its locking,
-        prefetch, transform and ``index``-info steps (this buffer has none of them), which cost
-        ~0.2 ms per call (a third of its time)."""
+        The learners' fast path: the sampler, then one ``index_select`` per stored field of the
+        storage's TensorDict, as ``sample()`` does, without its locking, prefetch, transform and
+        ``index``-info steps (this buffer has none of them; ~0.2 ms per call) and with
+        ``index_select`` instead of the storage's advanced indexing (``td[index]``: about 6x slower
+        for ``[M, 4]`` fields; 0.24 -> 0.10 ms at ``R = 1``, 3.7 -> 1.9 ms at ``R = 25``).  Same rows,
+        same generator draws as ``sample()``."""
         index, _ = self._sampler.sample(self._storage, self._batch_size)
-        return self._storage.get(index).reshape(self.n_runs, self.per_run_batch)
+        R, B = self.n_runs, self.per_run_batch
+
+        def take(v):   # ``[M, 1]`` fields as ``[M]`` (index_select's 2-D path is ~5x slower for them)
+            flat = v.view(v.shape[0]) if v.dim() > 1 and v[0].numel() == 1 else v
+            return torch.index_select(flat, 0, index).view(R, B, *v.shape[1:])
+
+        return self._storage._storage.apply(take, batch_size=[R, B])
 
     # ------------------------------------------------------------------ save / load
     def _layout(self) -> dict:

@@ -44,3 +44,37 @@ def test_lean_actor_writes_what_qvalueactor_writes():
     for k in ("action_value", "action", "chosen_action_value"):
         assert ours[k].shape == ref[k].shape and ours[k].dtype == ref[k].dtype
         torch.testing.assert_close(ours[k], ref[k])
+
+
+@pytest.mark.parametrize("hidden", [(16, 8), (), (5, 6, 7)])
+@pytest.mark.parametrize("activation", ["relu", "tanh"])
+def test_hand_written_backward_equals_autograd_of_each_sequential(activation, hidden):
+    """StackedMLP's fused forward/backward (one autograd node, scratch buffers) gives the gradients
+    torch's autograd computes on the separate nn.Sequential nets; a no-grad forward (the target
+    network) between forward and backward reuses scratch buffers without corrupting them."""
+    torch.manual_seed(1)
+    act = nn.ReLU if activation == "relu" else nn.Tanh
+    sizes = [3, *hidden, 4]
+    def net():
+        layers = []
+        for i, o in zip(sizes[:-1], sizes[1:]):
+            layers += [nn.Linear(i, o), act()]
+        return nn.Sequential(*layers[:-1])
+    nets = [net() for _ in range(2)]
+    stacked = StackedMLP.from_sequentials(nets, activation=activation)
+    x, x2, gout = torch.randn(2, 6, 3, requires_grad=True), torch.randn(2, 6, 3), torch.randn(2, 6, 4)
+    out = stacked(x)
+    with torch.no_grad():
+        stacked(x2 * 10)                                   # scratch reuse must not touch saved activations
+    (out * gout).sum().backward()
+    xr = x.detach().clone().requires_grad_(True)
+    sum((net(xr[r]) * gout[r]).sum() for r, net in enumerate(nets)).backward()
+    torch.testing.assert_close(x.grad, xr.grad)
+    for r, net in enumerate(nets):
+        lins = [m for m in net if isinstance(m, nn.Linear)]
+        for k, lin in enumerate(lins):
+            torch.testing.assert_close(stacked.weights[k].grad[r], lin.weight.grad.T)
+            torch.testing.assert_close(stacked.biases[k].grad[r, 0], lin.bias.grad)
+    stacked.zero_grad()                                     # a second backward-free forward and a second step
+    (stacked(x2).sum()).backward()
+    assert stacked.weights[-1].grad.abs().sum() > 0
