@@ -4,6 +4,14 @@ An epoch's evaluation (thesis §4.3) reports, per run, the mean discounted retur
 length of its evaluation episodes.  :class:`EpisodeTracker` turns successive ``[R, E, T]`` batches
 into completed episodes (vectorised segmented sums over time; episodes straddling batches are carried)
 and counts them per run.
+
+Which episodes an evaluation averages matters: with ``E`` environments per run restarting as soon as
+an episode ends, the first ``n`` episodes to *end* over-represent short ones (on ship steering the
+ones that leave the field early or cross the gate fast, never the ones that wander until the
+horizon).  The original code ran its ``n`` evaluation episodes one after the other, so every episode
+it started counted.  :meth:`EpisodeTracker.summary` therefore takes each run's first ``n`` episodes
+in *start* order (ties: environment index), and :meth:`EpisodeTracker.first_started_done` says when
+they have all ended.
 """
 from __future__ import annotations
 
@@ -27,8 +35,10 @@ class EpisodeTracker:
         N = self.R * self.E
         self._ret = torch.zeros(N, dtype=dtype)   # discounted return of the open episode
         self._len = torch.zeros(N, dtype=torch.long)
-        self.returns = [[] for _ in range(self.R)]
+        self._t = 0                                 # steps seen (the open episode started at _t - _len)
+        self.returns = [[] for _ in range(self.R)]      # completed episodes of each run, in end order
         self.lengths = [[] for _ in range(self.R)]
+        self.starts = [[] for _ in range(self.R)]       # their start keys: start step * E + env index
 
     def counts(self) -> torch.Tensor:
         return torch.tensor([len(r) for r in self.returns])
@@ -51,20 +61,38 @@ class EpisodeTracker:
         rows, cols = done.nonzero(as_tuple=True)
         runs = rows // self.E
         rets, lens = seg[rows, cols], (k[rows, cols] + 1)
+        keys = (self._t + cols - lens + 1) * self.E + rows % self.E   # start step * E + env index
         order = torch.argsort(cols * N + rows, stable=True)  # time order (ties: row order)
-        for run, ret, ln in zip(runs[order].tolist(), rets[order].tolist(), lens[order].tolist()):
+        for run, ret, ln, key in zip(runs[order].tolist(), rets[order].tolist(), lens[order].tolist(),
+                                     keys[order].tolist()):
             self.returns[run].append(ret)
             self.lengths[run].append(ln)
+            self.starts[run].append(key)
         self._ret = seg[:, -1]   # the open episode at the batch end (zeroed if it just ended)
         self._len = k[:, -1] + 1
         self._ret = torch.where(done[:, -1], torch.zeros_like(self._ret), self._ret)
         self._len = torch.where(done[:, -1], torch.zeros_like(self._len), self._len)
+        self._t += T
 
-    def summary(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per run mean J and mean L over its first ``n`` completed episodes (``[R]`` each)."""
+    def first_started_done(self, n: int) -> bool:
+        """Whether every run's first ``n`` episodes in start order have ended (an episode that
+        started before every open one has ended, since each environment has one open episode)."""
+        open_keys = ((self._t - self._len) * self.E + torch.arange(self.R * self.E) % self.E).reshape(self.R, self.E)
+        first_open = open_keys.min(-1).values.tolist()
+        return all(sum(k < f for k in keys) >= n for keys, f in zip(self.starts, first_open))
+
+    def summary(self, n: int, order: str = "start") -> tuple[torch.Tensor, torch.Tensor]:
+        """Per run mean J and mean L (``[R]`` each) over its first ``n`` episodes in ``order``:
+        ``"start"`` (the default, unbiased; all of them must have ended, see
+        :meth:`first_started_done`) or ``"end"`` (the first ``n`` to end, biased to short ones)."""
+        if order not in ("start", "end"):
+            raise ValueError(f"EpisodeTracker.summary: order must be 'start' or 'end', got {order!r}")
         if int(self.counts().min()) < n:
             raise RuntimeError(f"EpisodeTracker: some run has fewer than {n} completed episodes "
                                f"({self.counts().tolist()})")
-        J = torch.tensor([sum(r[:n]) / n for r in self.returns], dtype=self.dtype)
-        L = torch.tensor([sum(x[:n]) / n for x in self.lengths], dtype=self.dtype)
+        if order == "start" and not self.first_started_done(n):
+            raise RuntimeError(f"EpisodeTracker: some run's first {n} started episodes have not all ended yet")
+        pick = [sorted(range(len(k)), key=k.__getitem__)[:n] if order == "start" else range(n) for k in self.starts]
+        J = torch.tensor([sum(r[i] for i in p) / n for r, p in zip(self.returns, pick)], dtype=self.dtype)
+        L = torch.tensor([sum(x[i] for i in p) / n for x, p in zip(self.lengths, pick)], dtype=self.dtype)
         return J, L

@@ -6,7 +6,9 @@ mean discounted return J and mean length L of the evaluation episodes.  Data com
 ``Collector`` driving the compiled graph over ``graph.wrap_env(env)`` in ``[R, E, T]`` batches;
 every environment restarts as soon as its episode ends, and a phase ends when every run has
 completed its episode quota (a run that finishes early keeps collecting -- and learning, in training
--- until the slowest run is done; evaluation uses each run's first ``eval_episodes`` episodes).
+-- until the slowest run is done).  Evaluation averages each run's first ``eval_episodes`` episodes
+in *start* order and runs until they have all ended: the first ones to end would favour short
+episodes (:mod:`~hcgl_torchrl.runtime.episodes`).
 
 ``freeze={block: n}`` keeps control block ``block`` from learning in training epochs 1..n (its
 policy still acts and explores; thesis §4.3.2: the Segway's high level is not updated for the first
@@ -81,6 +83,8 @@ class Trainer:
 
     # ------------------------------------------------------------------ one phase
     def _phase(self, n_episodes: int, learn: bool, keep_batches: bool = False):
+        """Collect until every run has ``n_episodes`` episodes: in training the first to end, in
+        evaluation its first ``n_episodes`` to *start*, all ended (unbiased, see runtime/episodes)."""
         self.agent.train(learn)
         self.agent.reset_induced()
         tracker = EpisodeTracker(self.env.batch_size, self.gamma)
@@ -99,7 +103,7 @@ class Trainer:
                 tracker.update(batch)
                 if keep_batches:
                     kept.append(batch.exclude("collector"))
-                if int(tracker.counts().min()) >= n_episodes:
+                if int(tracker.counts().min()) >= n_episodes and (learn or tracker.first_started_done(n_episodes)):
                     break
                 if i + 1 >= self.max_batches:
                     raise RuntimeError(f"phase did not complete {n_episodes} episodes per run within "

@@ -30,6 +30,27 @@ def test_returns_across_batches():
         tr.summary(5)
 
 
+def test_summary_takes_episodes_in_start_order():
+    # one run, two envs, gamma 1: env 0 has 1-step episodes of reward +1; env 1 one 4-step episode of
+    # reward -1 per step, starting at step 0.  The first two episodes to *end* are env 0's (J = 1,
+    # L = 1); the first two to *start* are env 0's first (step 0) and env 1's (step 0, env index 1):
+    # J = (1 - 4) / 2 = -1.5, L = (1 + 4) / 2 = 2.5, known only once env 1's episode has ended.
+    tr = EpisodeTracker([1, 2], gamma=1.0)
+    tr.update(_batch([[[1, 1], [-1, -1]]], [[[1, 1], [0, 0]]]))          # steps 0, 1
+    assert tr.counts().tolist() == [2] and not tr.first_started_done(2)
+    assert tr.summary(2, order="end")[0].tolist() == [1.0]
+    with pytest.raises(RuntimeError, match="not all ended"):
+        tr.summary(2)
+    tr.update(_batch([[[1, 1], [-1, -1]]], [[[1, 1], [0, 1]]]))          # steps 2, 3
+    assert tr.first_started_done(2) and tr.first_started_done(5) and not tr.first_started_done(6)
+    J, L = tr.summary(2)
+    assert J.tolist() == [-1.5] and L.tolist() == [2.5]
+    J, L = tr.summary(3)                                                  # + env 0's step-1 episode
+    assert J.tolist() == pytest.approx([-2 / 3]) and L.tolist() == pytest.approx([2.0])
+    with pytest.raises(ValueError, match="order"):
+        tr.summary(2, order="middle")
+
+
 def test_overlay_reads_curves(tmp_path):
     from hcgl_torchrl.runtime.overlay import overlay, read_curve
 
