@@ -6,8 +6,13 @@ defaults:
   - override /agent: ship_steering_big_ghavamzadeh
 exp: ship_steering_big_ghavamzadeh
 runs: 5
-envs_per_run: 50
+# 200 environments per run: a control cycle costs about the same for 250 or 1000 environments, and a
+# 50-epoch run at 50 per run did not fit this machine (an epoch took ~8 min; docs/ship_steering_big.md).
+envs_per_run: 200
 trainer:
   epochs: 50
   train_episodes: 800
-  eval_episodes: 50
+  # the thesis evaluates 50 episodes; with 200 environments the trainer's "first episodes to finish"
+  # would then keep only the shortest quarter, so every environment contributes (the unbiased
+  # first-episode-per-environment figure: python -m hcgl_torchrl.experiments.ship_steering_big RUN_DIR)
+  eval_episodes: 200
