@@ -15,7 +15,14 @@ Gradient updates per second of the prey-predator high-level network (thesis §4.
 
 Each figure is the best of ``--repeats`` interleaved rounds (the machine is shared).  Last line:
 one JSON object, with the two target ratios ``r1_ratio`` (>= 0.8 wanted) and ``r25_speedup``
-(>= 1.5 wanted).
+(>= 1.5 wanted), both from wall-clock rates, plus ``cpu_r1_ratio`` / ``cpu_r25_speedup``: the same
+ratios from updates per CPU second of this process (less sensitive to other jobs on the cores).
+
+Process settings, the same for every case since they are process-wide: ``THP_MEM_ALLOC_ENABLE=1``
+(PyTorch's allocator gives tensors >= 2 MB transparent huge pages; ``--no-thp`` leaves it unset) and
+the glibc setting :func:`hcgl_torchrl.value.memory.keep_freed_memory` that building a ``DQNLearner``
+applies (``HCGL_KEEP_FREED_MEMORY=0`` turns it off).  The plain loop is plain eager PyTorch with the
+optimiser's defaults, as before.
 """
 from __future__ import annotations
 
@@ -93,15 +100,16 @@ class PlainDQN:
                 self.target.load_state_dict(self.net.state_dict())
 
 
-def rate(fn, updates_per_call: int, seconds: float) -> float:
+def rate(fn, updates_per_call: int, seconds: float) -> tuple[float, float]:
+    """(updates per wall-clock second, updates per CPU second of this process) over ``seconds``."""
     fn()  # warm-up
-    n, t0 = 0, time.perf_counter()
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
     while True:
         fn()
         n += 1
         dt = time.perf_counter() - t0
         if dt >= seconds and n >= 2:
-            return n * updates_per_call / dt
+            return n * updates_per_call / dt, n * updates_per_call / max(time.process_time() - c0, 1e-9)
 
 
 def net_passes(R: int, kind: str):
@@ -122,7 +130,7 @@ def net_passes(R: int, kind: str):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1.0, help="time per measurement")
-    ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds (best kept)")
+    ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds (best kept)")
     ap.add_argument("--fill", type=int, default=20_000, help="transitions per run in the replay buffers")
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1: the shared-machine rule)")
     ap.add_argument("--no-thp", action="store_true", help="leave THP_MEM_ALLOC_ENABLE unset (4 KB pages)")
@@ -143,13 +151,18 @@ def main(argv=None):
         "r25_vmap_net_passes_per_s_total": (nets["vmap"], R),
     }
     best = {k: 0.0 for k in cases}
+    best_cpu = {k: 0.0 for k in cases}
     for rep in range(args.repeats):
         for k, (fn, per) in cases.items():
-            best[k] = max(best[k], rate(fn, per, args.seconds))
+            wall, cpu = rate(fn, per, args.seconds)
+            best[k], best_cpu[k] = max(best[k], wall), max(best_cpu[k], cpu)
         print(f"round {rep + 1}: " + ", ".join(f"{k}={v:.1f}" for k, v in best.items()), flush=True)
     out = {k: round(v, 2) for k, v in best.items()}
     out["r1_ratio"] = round(best["r1_updates_per_s"] / best["r1_plain_torch_updates_per_s"], 3)
     out["r25_speedup"] = round(best["r25_updates_per_s_total"] / best["r25_sequential_updates_per_s_total"], 3)
+    # the same ratios per CPU second of this process (less sensitive to other processes taking the cores)
+    out["cpu_r1_ratio"] = round(best_cpu["r1_updates_per_s"] / best_cpu["r1_plain_torch_updates_per_s"], 3)
+    out["cpu_r25_speedup"] = round(best_cpu["r25_updates_per_s_total"] / best_cpu["r25_sequential_updates_per_s_total"], 3)
     out.update(threads=torch.get_num_threads(), thp=os.environ.get("THP_MEM_ALLOC_ENABLE", "0"),
                network="4-300-300-9 ReLU", batch=BATCH, runs=R)
     print(json.dumps(out))
