@@ -1,0 +1,70 @@
+"""Figures of docs/prey_predator.md from run directories (their metrics.csv).
+
+    python docs/figures/prey_predator_plot.py DQN=/tmp/runs/pp_dqn5 DDQN=/tmp/runs/pp_ddqn5 \
+        follow=/tmp/runs/pp_follow5
+
+writes docs/figures/prey_predator_{J,L}.png: the mean over runs per epoch (band: +- one std over
+runs) of every labelled run directory, and the original code's learning curve of REFERENCE §3
+(J at epochs 0/1/5/10/20/49 for DQN and DDQN; mean over 25 runs) as markers.
+"""
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+OUT = Path(__file__).resolve().parent
+ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
+ORIGINAL_J = {"DQN": [-542.8, -373.2, -324.7, -316.1, -274.5, -261.7],
+              "DDQN": [-542.3, -372.1, -309.0, -289.1, -263.4, -271.1]}
+ORIGINAL_FINAL_L = {"DQN": 181, "DDQN": 194}
+
+
+def load(run_dir: str) -> dict[str, np.ndarray]:
+    """metrics.csv -> {"epoch": [n], "J": [runs, n], "L": [runs, n]}."""
+    rows = list(csv.DictReader(open(Path(run_dir) / "metrics.csv")))
+    epochs = sorted({int(r["epoch"]) for r in rows})
+    runs = sorted({int(r["run"]) for r in rows})
+    out = {"epoch": np.array(epochs)}
+    for key in ("J", "L"):
+        a = np.full((len(runs), len(epochs)), np.nan)
+        for r in rows:
+            a[runs.index(int(r["run"])), epochs.index(int(r["epoch"]))] = float(r[key])
+        out[key] = a
+    return out
+
+
+def main(args: list[str]) -> None:
+    if not args or any("=" not in a for a in args):
+        raise SystemExit("usage: prey_predator_plot.py LABEL=RUN_DIR [LABEL=RUN_DIR ...]")
+    data = {a.split("=", 1)[0]: load(a.split("=", 1)[1]) for a in args}
+    for key, ylabel in (("J", "J (discounted return, eval)"), ("L", "L (episode length, eval)")):
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for i, (label, d) in enumerate(data.items()):
+            m, s = d[key].mean(0), d[key].std(0, ddof=1) if d[key].shape[0] > 1 else 0 * d[key][0]
+            line, = ax.plot(d["epoch"], m, "-o", ms=3, label=f"{label} ({d[key].shape[0]} runs)")
+            ax.fill_between(d["epoch"], m - s, m + s, color=line.get_color(), alpha=0.2)
+            if key == "J" and label in ORIGINAL_J:
+                ax.plot(ORIGINAL_EPOCHS, ORIGINAL_J[label], "x--", color=line.get_color(), alpha=0.7,
+                        label=f"{label} original (25 runs)")
+            if key == "L" and label in ORIGINAL_FINAL_L:
+                ax.plot([49], [ORIGINAL_FINAL_L[label]], "x", color=line.get_color(), ms=8,
+                        label=f"{label} original final")
+        ax.set_xlabel("epoch (1000 training episodes each)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"prey-predator: {key}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(OUT / f"prey_predator_{key}.png", dpi=110)
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
