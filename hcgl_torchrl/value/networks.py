@@ -13,8 +13,9 @@
   the backward's hidden-layer gradients reuse scratch buffers instead of fresh ``[R, N, H]``
   tensors, and bias + ReLU is one fused in-place kernel.  At ``R = 25`` the autograd graph of
   ``baddbmm``/``relu`` allocated and swept ``[25, 500, 300]`` tensors (15 MB, out of L2) about a
-  dozen times per update; ``bench.value`` measured this form ~10% faster per update (see
-  ``docs/value.md``).  Gradients equal autograd's (tested against ``nn.Sequential``).
+  dozen times per update (figures in ``docs/value.md``).  Gradients equal autograd's (tested
+  against ``nn.Sequential``).  Not supported through it: ``torch.func`` transforms and double
+  backward; the scratch buffers assume one forward/backward at a time per module (no threads).
 * :class:`LinearQ` — ``Q(x, .) = phi(x)^T W_r`` with ``W`` ``[R, F, A]`` (zeros at start), for
   Q(lambda) with tile features (``phi``: e.g. :class:`hcgl_torchrl.features.Tiles` with one-hot
   output, as the learner's ``features`` or as a function block in front of the control block).
