@@ -40,6 +40,8 @@ constraints:
   hessian:
     eps: 0.05
     solver: cuts
+    # cuts: seconds for its feasibility LP and for its cutting-plane loop (then it counts as failed)
+    time_limit_s: 30
   curvature:
     eps: 0.025
   on_infeasible: relax
@@ -56,6 +58,10 @@ classifiers:
 # Fig. 5.13: these SOME-IRL variants again with 20x20 RBF reward features at the largest count ([]: skip).
 rbf_variant:
   methods: [some_irl, some_irl_hessian, some_irl_curvature]
+# Optionally SOME-IRL works only on the policy parameters the demonstrations excite: sum_t f_p(x_t)^2 >=
+# tol * max (an RBF never visited leaves the return flat along its parameter and the Hessian singular).
+# 0 (default, the thesis): all 108.  1e-3 keeps 16 of them at N = 300 (docs/irl_ship.md).
+policy_excitation_tol: 0.0
 # Pre-processing of SOME-IRL (orig), as in irl/lqr.yaml.
 drop:
   constant_tol: 1.0e-4

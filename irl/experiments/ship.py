@@ -35,6 +35,7 @@ import torch
 
 from ..baselines import ActionBins, csi, scirl, step_data
 from ..data import Demonstrations
+from ..errors import IRLSolverError
 from ..features import StateFeatures, active_features, feature_returns, features_at, time_chunk
 from ..phase2 import solve_some_irl, some_irl_terms
 from ..phase2.hessian_cuts import hessian_cuts
@@ -94,6 +95,7 @@ def check_ship_config(c: dict) -> None:
     _need(c, "reward_features.n", lambda v: isinstance(v, list) and len(v) == 2 and all(_int(n) for n in v), "two positive ints")
     for k in ("hessian", "curvature"):
         _need(c, f"constraints.{k}.eps", _pos, "a positive number")
+    _need(c, "constraints.hessian.time_limit_s", _pos, "a positive number of seconds")
     _need(c, "constraints.hessian.solver", lambda v: v in ("cuts", "sdp"),
           "cuts (cutting planes, irl/phase2/hessian_cuts.py) or sdp (cvxpy, irl/phase2/solvers.py)")
     _need(c, "constraints.on_infeasible", lambda v: v in ("relax", "skip", "raise"), "relax, skip or raise")
@@ -108,6 +110,7 @@ def check_ship_config(c: dict) -> None:
     _need(c, "drop.constant_tol", lambda v: isinstance(v, (int, float)) and v >= 0, "a number >= 0")
     _need(c, "drop.unseen_tol", lambda v: isinstance(v, (int, float)) and v >= 0, "a number >= 0")
     _need(c, "save_demonstrations", lambda v: isinstance(v, bool), "true or false")
+    _need(c, "policy_excitation_tol", lambda v: isinstance(v, (int, float)) and 0 <= v < 1, "a number in [0, 1)")
 
 
 # ---------------------------------------------------------------------------------------- methods
@@ -128,6 +131,24 @@ def _feature_returns(demos, feats, gamma, budget: int = 1 << 17):
     return out
 
 
+def _excited(demos, pfeat, tol: float, budget: int = 1 << 17) -> torch.Tensor:
+    """Policy parameters the demonstrations excite: ``sum_t f_p(x_t)^2 >= tol * max_p'`` over all steps
+    (the diagonal of the policy's information matrix ``sum_t Psi_t' Psi_t``).  An RBF the ships never come
+    near leaves the return flat along its parameter, so the true Hessian is singular there and the
+    estimated one is noise; SOME-IRL then works on the marginal of ``N(theta_R, 0.1 I)`` over the excited
+    parameters (the policy-parameter analogue of the *(orig)* drop of unseen reward features).
+    ``tol = 0``: all parameters."""
+    P = pfeat.n_features
+    if tol <= 0:
+        return torch.ones(P, dtype=torch.bool)
+    c = time_chunk(demos, P, budget)
+    energy = torch.zeros(P, dtype=torch.float64)
+    for t0 in range(0, demos.horizon, c):
+        f = pfeat(demos.observation[:, t0:t0 + c]).to(torch.float64) * demos.mask[:, t0:t0 + c].unsqueeze(-1)
+        energy += (f * f).sum((0, 1))
+    return energy >= tol * float(energy.max())
+
+
 def _recover(method, c, demos, terminated, theta, mean, cov, pfeat, feats, bins):
     """Reward weights ``[K]`` (NaN if a constraint failed) and a status, from one data set."""
     gamma = float(c["gamma"])
@@ -140,15 +161,29 @@ def _recover(method, c, demos, terminated, theta, mean, cov, pfeat, feats, bins)
         # afterwards, with H [K_active, P, P] instead of [K, P, P]
         act = active_features(Phi, **tol)
         Pa = Phi[:, act.mask]
-        M, H = some_irl_terms(theta, Pa, mean, cov, c["baseline"], hessian=con != "none")
+        e = _excited(demos, pfeat, float(c["policy_excitation_tol"]))
+        M, H = some_irl_terms(theta[:, e], Pa, mean[e], cov[e][:, e], c["baseline"], hessian=con != "none")
         if con == "none":
             return act.expand(solve_some_irl(M, None, Pa, **tol).omega), "ok"
         pc = c["constraints"]
         if con == "hessian" and pc["hessian"]["solver"] == "cuts":
-            solve = lambda e: act.expand(torch.as_tensor(hessian_cuts(M, H, e), dtype=torch.float64))  # noqa: E731
+            lim = float(pc["hessian"]["time_limit_s"])
+            solve = lambda e: act.expand(torch.as_tensor(hessian_cuts(M, H, e, time_limit=lim),  # noqa: E731
+                                                         dtype=torch.float64))
         else:
             solve = lambda e: act.expand(solve_some_irl(M, H, Pa, con, e, **tol).omega)  # noqa: E731
-        w, _, status = solve_or_relax(solve, float(pc[con]["eps"]), pc["on_infeasible"], float(pc["relax_fraction"]))
+        seen = []
+
+        def tracked(e):                      # keep the solver's lowest reachable value for the report
+            try:
+                return solve(e)
+            except IRLSolverError as err:
+                seen.append(err.best)
+                raise
+
+        w, _, status = solve_or_relax(tracked, float(pc[con]["eps"]), pc["on_infeasible"], float(pc["relax_fraction"]))
+        if seen and seen[0] is not None:
+            status += f" (lowest reachable {'lambda_max' if con == 'hessian' else 'curvature'} {seen[0]:.3g})"
         return (torch.full((feats.n_features,), float("nan"), dtype=torch.float64) if w is None else w), status
     cl = c["classifiers"]
     data = step_data(demos, bins, terminated)

@@ -36,8 +36,13 @@ def _cut_rows(H: np.ndarray, V: np.ndarray) -> np.ndarray:
     return np.einsum("pj,kpq,qj->jk", V, H, V)
 
 
-def min_lambda_max_cuts(H, tol: float = 1e-7, max_iter: int = 300) -> tuple[float, np.ndarray]:
-    """``min_omega lambda_max(H(omega))`` on the simplex by cutting planes on the epigraph (LP, HiGHS)."""
+def min_lambda_max_cuts(H, tol: float = 1e-7, max_iter: int = 300, cuts_per_iter: int = 10,
+                        time_limit: float = float("inf")) -> tuple[float, np.ndarray]:
+    """``min_omega lambda_max(H(omega))`` on the simplex by cutting planes on the epigraph (LP, HiGHS);
+    stops after ``time_limit`` seconds with the best value reached (an upper bound of the minimum)."""
+    import time
+
+    t0 = time.perf_counter()
     from scipy.optimize import linprog
 
     H = _np(H)
@@ -45,7 +50,7 @@ def min_lambda_max_cuts(H, tol: float = 1e-7, max_iter: int = 300) -> tuple[floa
     w = np.full(K, 1.0 / K)
     rows, best, best_w = [], np.inf, w
     for _ in range(max_iter):
-        ev, V = _top(np.einsum("k,kpq->pq", w, H), -np.inf, 3)
+        ev, V = _top(np.einsum("k,kpq->pq", w, H), -np.inf, cuts_per_iter)
         if ev[-1] < best:
             best, best_w = float(ev[-1]), w
         rows.append(_cut_rows(H, V))
@@ -56,15 +61,19 @@ def min_lambda_max_cuts(H, tol: float = 1e-7, max_iter: int = 300) -> tuple[floa
         if res.status != 0:
             break
         w, lower = project_simplex(res.x[:K]), float(res.x[K])
-        if best - lower <= tol * max(1.0, abs(best)):
+        if best - lower <= tol * max(1.0, abs(best)) or time.perf_counter() - t0 > time_limit:
             break
     return best, best_w
 
 
-def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_per_iter: int = 5) -> np.ndarray:
+def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_per_iter: int = 5,
+                 time_limit: float = float("inf")) -> np.ndarray:
     """``argmin ||M omega||^2`` on the simplex s.t. ``lambda_max(H(omega)) <= -eps`` (module docstring).
     Raises :class:`~irl.errors.IRLSolverError` (``constraint="hessian"``, ``best`` = the lowest reachable
-    ``lambda_max``) when the constraint cannot be met."""
+    ``lambda_max``) when the constraint cannot be met, or is not met within ``time_limit`` seconds (the
+    feasibility LP and the cutting-plane loop each get that long)."""
+    import time
+
     from scipy.optimize import minimize
 
     M, H = _np(M), _np(H)
@@ -80,11 +89,17 @@ def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_
     if ev[-1] <= -eps + tol * max(1.0, eps):
         return w                                              # the unconstrained optimum already complies
     # feasibility first (an LP, cheap): the cutting-plane QPs approach an infeasible bound only slowly
-    best, at = min_lambda_max_cuts(H)
-    if best - 1e-7 * max(1.0, abs(best)) > -eps:
+    best, at = min_lambda_max_cuts(H, time_limit=time_limit)
+    floor = 1e-9 * max(float(np.abs(H).max()), 1e-300)
+    if abs(best) <= floor:
+        best = 0.0          # numerically zero (e.g. N < P: the estimate is singular); nothing to relax to
+    if best - 1e-7 * max(1.0, abs(best)) > -eps or eps <= floor:
         _raise_infeasible(eps, best, at)
     rows = []
+    t0 = time.perf_counter()
     for _ in range(max_iter):
+        if time.perf_counter() - t0 > time_limit:
+            break
         ev, V = _top(np.einsum("k,kpq->pq", w, H), -eps, cuts_per_iter)
         if ev[-1] <= -eps + tol * max(1.0, eps):
             return w
@@ -100,7 +115,7 @@ def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_
         w = x
     raise IRLSolverError(
         f"the Hessian-constrained QP (lambda_max(H(omega)) <= -{eps:g}) did not converge in {max_iter} cutting-plane "
-        f"iterations although the bound is reachable (lowest lambda_max {best:.4g}); relax it slightly", "hessian", best)
+        f"iterations or {time_limit:g} s although the bound is reachable (lowest lambda_max {best:.4g}); relax it slightly", "hessian", best)
 
 
 def _raise_infeasible(eps, best, at):
