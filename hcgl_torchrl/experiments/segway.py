@@ -43,7 +43,7 @@ from ..graph import ACTION, REWARD, STATE, ControlGraph
 __all__ = ["segway_errors", "segway_low_reward", "position", "GainPolicy", "SegwayFlatPolicy", "SegwayPaddedEnv",
            "ABSORBED_ALPHA",
            "segway_graph", "segway_flat_graph", "hcgl_agent", "flat_agent", "ALGOS", "evaluate_first_episodes",
-           "evaluate_run_dir", "synchronous_reference"]
+           "evaluate_run_dir", "synchronous_reference", "REFERENCE_AGENTS", "ORIGINAL_CURVES", "plot_curves"]
 
 ALGOS = ("rwr", "reps")
 # The angle of the absorbing state of :class:`SegwayPaddedEnv` (unreachable by the dynamics: one
@@ -446,6 +446,71 @@ def synchronous_reference(agent="rwr_rwr", runs: int = 10, epochs: int = 25, see
             log(f"{a} final: J at the mean parameters {float(Jm[i].mean()):.0f} +- {float(Jm[i].std()):.0f}, "
                 f"L {float(Lm[i].mean()):.0f}; mean std {({k: round(sum(v) / len(v), 4) for k, v in out[a]['final']['std'].items()})}")
     return out[names[0]] if isinstance(agent, str) else out
+
+
+# Learning curves of the original code (REFERENCE §3): mean J at epochs 0/1/5/10/20/25.
+ORIGINAL_CURVES = {
+    "rwr_rwr": {0: -11246, 1: -3475, 5: -1345, 10: -1081, 20: -1044, 25: -1039},
+    "reps_rwr": {0: -11249, 1: -4020, 5: -1466, 10: -1120, 20: -1070, 25: -1067},
+    "flat_rwr": {0: -12912, 1: -5386, 5: -1363, 10: -1224, 20: -1198, 25: -1194},
+    "flat_reps": {0: -12909, 1: -12772, 5: -11376, 10: -9867, 20: -7699, 25: -7324},
+}
+
+
+def plot_curves(reference: dict, out_prefix, graph_runs: dict | None = None, metric: str = "J") -> str:
+    """Figure of ``metric`` (``J`` or ``L``) per epoch: each agent of ``reference`` (the output of
+    :func:`synchronous_reference` for a tuple, or its JSON) as mean +- std over runs, the original
+    code's curve (J only, markers) and the ``{label: run dir}`` of ``graph_runs`` (train.py runs:
+    mean and 95% band of ``metrics.csv``, or for ``L`` of ``eval_first_episodes.json`` when the run
+    dir has one).  Writes ``<out_prefix>_<metric>.png``."""
+    import json
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..runtime.overlay import read_curve
+
+    if metric not in ("J", "L"):
+        raise ValueError(f"plot_curves: metric must be 'J' or 'L', got {metric!r}")
+    col = {"J": 0, "L": 2}[metric]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for i, (a, res) in enumerate(reference.items()):
+        ep = sorted(int(e) for e in res if e != "final")
+        m = [res[e if e in res else str(e)][col] for e in ep]
+        c = f"C{i}"
+        ax.plot(ep, m, "-o", ms=3, color=c, label=f"{a} (synchronous reference)")
+        if metric == "J":
+            sd = [res[e if e in res else str(e)][1] for e in ep]
+            ax.fill_between(ep, [x - y for x, y in zip(m, sd)], [x + y for x, y in zip(m, sd)], color=c, alpha=0.12)
+            o = ORIGINAL_CURVES.get(a)
+            if o:
+                ax.plot(list(o), list(o.values()), "x--", color=c, lw=0.8, label=f"{a} (original code)")
+    for j, (label, d) in enumerate((graph_runs or {}).items()):
+        c = f"C{len(reference) + j}"
+        ev = Path(d) / "eval_first_episodes.json"
+        if metric == "L" and ev.is_file():
+            r = json.loads(ev.read_text())
+            ep = sorted(int(e) for e in r)
+            ax.plot(ep, [r[str(e)]["L_mean"] for e in ep], "-s", ms=3, color=c, label=label)
+            continue
+        if metric == "L":
+            continue
+        ep, m, h = read_curve(d, metric)
+        ax.plot(ep, m, "-s", ms=3, color=c, label=label)
+        ax.fill_between(ep, [x - y for x, y in zip(m, h)], [x + y for x, y in zip(m, h)], color=c, alpha=0.2)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel({"J": "J (discounted return)", "L": "L (episode length)"}[metric])
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    out = f"{out_prefix}_{metric}.png"
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
 
 
 if __name__ == "__main__":
