@@ -112,3 +112,17 @@ def test_smoke_tiny_budget(tmp_path):
         assert (tmp_path / f).is_file()
     back = Demonstrations.from_buffer(tmp_path / "transitions")
     assert back.n_trajectories == 6
+
+
+def test_excitation_keeps_the_parameters_the_states_reach():
+    from hcgl_torchrl.features import GaussianRBF
+
+    from irl.experiments.ship import _excited
+
+    # centres at x = 0 and x = 10 with scale 1: states at x in {0, 0.5} give energies
+    # sum exp(-2 x^2) = 1 + e^-0.5 = 1.61 and sum exp(-2 (x - 10)^2) = e^-200 + e^-180.5 ~ 0
+    f = GaussianRBF(torch.tensor([[0.0], [10.0]]), 1.0)
+    x = torch.tensor([[[0.0], [0.5]]], dtype=torch.float64)
+    d = Demonstrations(x, torch.zeros(1, 2, 1, dtype=torch.float64), x)
+    assert _excited(d, f, 1e-3).tolist() == [True, False]
+    assert _excited(d, f, 0.0).tolist() == [True, True]
