@@ -43,7 +43,8 @@ from ..graph import ACTION, REWARD, STATE, ControlGraph
 __all__ = ["segway_errors", "segway_low_reward", "position", "GainPolicy", "SegwayFlatPolicy", "SegwayPaddedEnv",
            "ABSORBED_ALPHA",
            "segway_graph", "segway_flat_graph", "hcgl_agent", "flat_agent", "ALGOS", "evaluate_first_episodes",
-           "evaluate_run_dir", "synchronous_reference", "REFERENCE_AGENTS", "ORIGINAL_CURVES", "plot_curves"]
+           "evaluate_run_dir", "synchronous_reference", "REFERENCE_AGENTS", "ORIGINAL_CURVES", "plot_curves",
+           "best_fixed_gains"]
 
 ALGOS = ("rwr", "reps")
 # The angle of the absorbing state of :class:`SegwayPaddedEnv` (unreachable by the dynamics: one
@@ -446,6 +447,45 @@ def synchronous_reference(agent="rwr_rwr", runs: int = 10, epochs: int = 25, see
             log(f"{a} final: J at the mean parameters {float(Jm[i].mean()):.0f} +- {float(Jm[i].std()):.0f}, "
                 f"L {float(Lm[i].mean()):.0f}; mean std {({k: round(sum(v) / len(v), 4) for k, v in out[a]['final']['std'].items()})}")
     return out[names[0]] if isinstance(agent, str) else out
+
+
+@torch.no_grad()
+def best_fixed_gains(env_kwargs: dict | None = None, iters: int = 25, pop: int = 400, elite: int = 40,
+                     seed: int = 0) -> tuple[float, list]:
+    """The best J found for one deterministic episode of :class:`SegwayFlatPolicy` (the policy class
+    of every agent here) by the cross-entropy method from the LQR-like gains ``(0.19, 9.4, 1.44,
+    0.216)``: a lower bound of the attainable J of the start state, to judge a learning curve's end
+    (docs/segway.md).  ``env_kwargs``: :class:`envs.SegwayEnv` overrides (``dt``, ``start``).
+    Returns ``(J, [k_H, k_1, k_2, k_3])``."""
+    gen = torch.Generator().manual_seed(seed)
+    pol = SegwayFlatPolicy()
+
+    def J_of(th):
+        env = SegwayEnv([th.shape[0]], dtype=torch.float64, **(env_kwargs or {}))
+        x = env.reset()["observation"]
+        J = torch.zeros(th.shape[0], dtype=torch.float64)
+        alive = torch.ones(th.shape[0], dtype=torch.bool)
+        g = 1.0
+        for _ in range(env.horizon):
+            x, r, term = env._dynamics(x, pol.act_with(x, th))
+            J += torch.where(alive, g * r[:, 0], torch.zeros_like(J))
+            g *= env.gamma
+            alive &= ~term[:, 0]
+            x = torch.where(alive[:, None], x, torch.zeros_like(x))
+        return J
+
+    mu = torch.tensor([0.19, 9.4, 1.44, 0.216], dtype=torch.float64)
+    sd = mu.abs() * 0.5 + 0.05
+    best, arg = -math.inf, mu
+    for _ in range(iters):
+        th = mu + sd * torch.randn(pop, 4, generator=gen, dtype=torch.float64)
+        th[0] = mu
+        J = J_of(th)
+        if float(J.max()) > best:
+            best, arg = float(J.max()), th[J.argmax()].abs()
+        top = J.topk(elite).indices
+        mu, sd = th[top].mean(0), th[top].std(0) + 1e-3
+    return best, arg.tolist()
 
 
 # Learning curves of the original code (REFERENCE §3): mean J at epochs 0/1/5/10/20/25.

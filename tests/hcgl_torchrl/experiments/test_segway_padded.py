@@ -156,3 +156,12 @@ def test_synchronous_reference_high_level_learner_follows_the_pair():
     # RWR with beta_high = 1e-2 on returns thousands apart puts the mean on (near) one draw; the
     # KL-bounded REPS step of eps = 0.05 moves it by a fraction of its std 0.02 from 0
     assert float(h_reps.abs().max()) < 0.02
+
+
+def test_best_fixed_gains_is_the_return_of_its_gains_and_beats_the_start():
+    from hcgl_torchrl.experiments.segway import best_fixed_gains
+
+    J, k = best_fixed_gains({"horizon": 200}, iters=2, pop=16, elite=4)
+    J_k, _, _ = _plain(tuple(k), 200)
+    J_start, _, _ = _plain(K_GOOD, 200)
+    assert math.isclose(J, J_k, rel_tol=1e-9) and J >= J_start
