@@ -130,7 +130,7 @@ def net_passes(R: int, kind: str):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1.0, help="time per measurement")
-    ap.add_argument("--repeats", type=int, default=5, help="interleaved rounds (best kept)")
+    ap.add_argument("--repeats", type=int, default=8, help="interleaved rounds (best kept)")
     ap.add_argument("--fill", type=int, default=20_000, help="transitions per run in the replay buffers")
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1: the shared-machine rule)")
     ap.add_argument("--no-thp", action="store_true", help="leave THP_MEM_ALLOC_ENABLE unset (4 KB pages)")
