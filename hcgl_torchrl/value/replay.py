@@ -187,8 +187,8 @@ class RunReplayBuffer(TensorDictReplayBuffer):
         storage's TensorDict, as ``sample()`` does, without its locking, prefetch, transform and
         ``index``-info steps (this buffer has none of them; ~0.2 ms per call) and with
         ``index_select`` instead of the storage's advanced indexing (``td[index]``: about 6x slower
-        for ``[M, 4]`` fields; 0.24 -> 0.10 ms at ``R = 1``, 3.7 -> 1.9 ms at ``R = 25``).  Same rows,
-        same generator draws as ``sample()``."""
+        for ``[M, 4]`` fields; 0.24 -> 0.14 ms at ``R = 1``, 3.7 -> 1.3 ms at ``R = 25``).  Same rows,
+        same generator draws as ``sample()`` (tested)."""
         index, _ = self._sampler.sample(self._storage, self._batch_size)
         R, B = self.n_runs, self.per_run_batch
 

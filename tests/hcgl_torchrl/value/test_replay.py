@@ -43,6 +43,21 @@ def test_sampling_is_per_run_and_ring_keeps_the_newest():
     assert seen == [{2.0, 3.0, 4.0, 5.0, 6.0}, {100.0, 101.0}, {200.0, 201.0, 202.0, 203.0}]
 
 
+@pytest.mark.parametrize("storage", ["tensor", "memmap"])
+def test_fast_sample_runs_equals_torchrl_sample(storage):
+    """``sample_runs`` (index_select per field) returns what TorchRL's ``sample()`` returns for the
+    same generator state, reshaped ``[R, B]``: same rows, same values, same dtypes."""
+    a, b = filled(storage=storage), filled(storage=storage)
+    for _ in range(3):
+        fast, ref = a.sample_runs(), b.sample()
+        assert fast.batch_size == torch.Size([3, 4])
+        for key in ref.keys(include_nested=True, leaves_only=True):
+            if key == "index":
+                continue
+            assert fast[key].dtype == ref[key].dtype
+            assert torch.equal(fast[key], ref[key].reshape(3, 4, *ref[key].shape[1:])), key
+
+
 def test_sampling_before_every_run_has_data_is_an_error():
     rb = RunReplayBuffer(2, 4, batch_size=2)
     rb.extend(rows(0, 0, 3))
