@@ -345,7 +345,8 @@ def run_ship(c: dict, seed: int, log=print):
         for i, m in enumerate(rbf_methods):
             e = float((fr["Phi"][i] - Phi_rbf.mean(0)).norm()) if bool(okr[i]) else None
             rbf_res[m] = {"feature_error": e, "status": sts[i], "gate": bool(fr["gate"][i]), "J": float(fr["J"][i])}
-            rbf_traj[m] = fr["observation"][i][fr["mask"][i]]
+            if bool(okr[i]):                 # a failed constraint has no reward to imitate
+                rbf_traj[m] = fr["observation"][i][fr["mask"][i]]
     walls["rbf_variant"] = time.perf_counter() - t0
 
     # figures and summary
@@ -358,7 +359,7 @@ def run_ship(c: dict, seed: int, log=print):
     if keep is not None:
         d0 = keep[0]
         last = [i for i, (mm, nn, r, _) in enumerate(runs) if nn == counts[-1] and r == 0]
-        imit_traj = {runs[i][0]: final["observation"][i][final["mask"][i]] for i in last}
+        imit_traj = {runs[i][0]: final["observation"][i][final["mask"][i]] for i in last if bool(ok[i])}
         ex = [d0.observation[j][d0.mask[j]] for j in range(min(d0.n_trajectories, 30))]
         figures["ship_trajectories_tiles.png"] = trajectories(
             ex, imit_traj, env, f"Imitators of the recovered rewards, 20x20 tiles, N = {counts[-1]}")
