@@ -5,7 +5,8 @@
 
 writes docs/figures/prey_predator_{J,L}.png: the mean over runs per epoch (band: +- one std over
 runs) of every labelled run directory, and the original code's learning curve of REFERENCE §3
-(J at epochs 0/1/5/10/20/49 for DQN and DDQN; mean over 25 runs) as markers.
+(J at epochs 0/1/5/10/20 for DQN and DDQN, mean over 25 runs, as markers; its final e49 J and L as
+dotted lines). The x axis stops at epoch 10 while the runs are shorter.
 """
 from __future__ import annotations
 
@@ -51,11 +52,15 @@ def main(args: list[str]) -> None:
             line, = ax.plot(d["epoch"], m, "-o", ms=3, label=f"{label} ({d[key].shape[0]} runs)")
             ax.fill_between(d["epoch"], m - s, m + s, color=line.get_color(), alpha=0.2)
             if key == "J" and label in ORIGINAL_J:
-                ax.plot(ORIGINAL_EPOCHS, ORIGINAL_J[label], "x--", color=line.get_color(), alpha=0.7,
+                ax.plot(ORIGINAL_EPOCHS[:-1], ORIGINAL_J[label][:-1], "x--", color=line.get_color(), alpha=0.7,
                         label=f"{label} original (25 runs)")
+                ax.axhline(ORIGINAL_J[label][-1], color=line.get_color(), ls=":", alpha=0.7,
+                           label=f"{label} original final (e49) {ORIGINAL_J[label][-1]}")
             if key == "L" and label in ORIGINAL_FINAL_L:
-                ax.plot([49], [ORIGINAL_FINAL_L[label]], "x", color=line.get_color(), ms=8,
-                        label=f"{label} original final")
+                ax.axhline(ORIGINAL_FINAL_L[label], color=line.get_color(), ls=":", alpha=0.7,
+                           label=f"{label} original final (e49) {ORIGINAL_FINAL_L[label]}")
+        last = max(int(d["epoch"].max()) for d in data.values())
+        ax.set_xlim(-0.3, max(10, last) + 0.5 if last < 20 else 50)
         ax.set_xlabel("epoch (1000 training episodes each)")
         ax.set_ylabel(ylabel)
         ax.set_title(f"prey-predator: {key}")
