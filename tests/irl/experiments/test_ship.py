@@ -72,13 +72,21 @@ def test_demonstrations_round_trip_through_the_buffer(tmp_path):
 
 
 def test_peak_rss_sees_a_large_tensor():
-    with PeakRSS() as m:
-        x = torch.ones(50 * 2 ** 20 // 8, dtype=torch.float64)          # 50 MiB
-        x += 1
-        del x
-    if m.peak_bytes is None:
+    # in a fresh process (in a long pytest session the resident set holds whatever earlier tests left)
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import torch\nfrom irl.experiments.ship_data import PeakRSS, fix_malloc_threshold\n"
+            "fix_malloc_threshold()\nwith PeakRSS() as m:\n    x = torch.ones(50 * 2 ** 20 // 8, dtype=torch.float64)\n"
+            "    x += 1\n    del x\nprint(m.peak_bytes)\n")
+    root = Path(__file__).resolve().parents[3]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    peak = out.stdout.strip().splitlines()[-1]
+    if peak == "None":
         pytest.skip("no /proc/self/clear_refs here")
-    assert m.peak_bytes >= 45 * 2 ** 20
+    assert int(peak) >= 45 * 2 ** 20                                   # the 50 MiB tensor
 
 
 @pytest.mark.parametrize("key,value,match", [
