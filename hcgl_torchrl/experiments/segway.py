@@ -497,12 +497,13 @@ ORIGINAL_CURVES = {
 }
 
 
-def plot_curves(reference: dict, out_prefix, graph_runs: dict | None = None, metric: str = "J") -> str:
+def plot_curves(reference: dict, out_prefix, graph_runs: dict | None = None, metric: str = "J", ylim=None,
+                suffix: str = "") -> str:
     """Figure of ``metric`` (``J`` or ``L``) per epoch: each agent of ``reference`` (the output of
     :func:`synchronous_reference` for a tuple, or its JSON) as mean +- std over runs, the original
     code's curve (J only, markers) and the ``{label: run dir}`` of ``graph_runs`` (train.py runs:
     mean and 95% band of ``metrics.csv``, or for ``L`` of ``eval_first_episodes.json`` when the run
-    dir has one).  Writes ``<out_prefix>_<metric>.png``."""
+    dir has one).  ``ylim``: ``(low, high)`` of the axis.  Writes ``<out_prefix>_<metric><suffix>.png``."""
     import json
     from pathlib import Path
 
@@ -544,9 +545,11 @@ def plot_curves(reference: dict, out_prefix, graph_runs: dict | None = None, met
     ax.set_xlabel("epoch")
     ax.set_ylabel({"J": "J (discounted return)", "L": "L (episode length)"}[metric])
     ax.grid(alpha=0.3)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    out = f"{out_prefix}_{metric}.png"
+    out = f"{out_prefix}_{metric}{suffix}.png"
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
     plt.close(fig)
