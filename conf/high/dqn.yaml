@@ -20,8 +20,9 @@ target_update: 200
 # MDP approximation of §4.3.3: mean reward per low-level episode, discount 0.99^10.
 gamma: 0.9043820750088044
 # New decisions per gradient step (per run). 1 is the faithful schedule (one update per high-level
-# decision, as the original); the default 10 is the cheaper schedule that lets the full experiment
-# (50 x 1500 episodes, one run) finish in under an hour on 2 cores (docs/prey_predator.md).
+# decision, as the original); the default 10 does 10x fewer updates: the faithful epoch took 4x the
+# CPU of this one (433 s vs 107 s for epochs 0-1, one run) and the faithful full experiment would need
+# ~2.7 h of CPU in all (docs/prey_predator.md, "Cost"), while epoch-1 J was no worse (-378 vs -417, one seed).
 decisions_per_update: 10
 # Boltzmann temperature tau(t) = scale * t^(-exponent), t = this run's decisions (thesis: t^(-1/5)).
 temperature: {scale: 1.0, exponent: 0.2}

@@ -106,7 +106,9 @@ DEFAULT_HIGH = {
     "decisions_per_update": 1.0, "max_updates_per_observe": None, "storage": "tensor",
     "temperature": {"scale": 1.0, "exponent": 0.2},
 }
-"""C_H settings (REFERENCE §3 prey-predator; centred RMSprop *(orig)*)."""
+"""C_H settings (REFERENCE §3 prey-predator; centred RMSprop *(orig)*).  ``decisions_per_update`` 1 is
+the original's schedule (one gradient step per decision); ``conf/high/dqn.yaml`` uses 10, 4x cheaper
+in CPU per epoch (docs/prey_predator.md, "Cost")."""
 
 DEFAULT_LOW = {"sigma": 0.25, "eps": 2e-4, "fit_every": 10, "horizon": 10, "max_frequency": 10}
 """C_L settings (thesis; *(orig)* sigma 0.1)."""

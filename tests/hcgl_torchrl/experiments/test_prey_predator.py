@@ -170,6 +170,9 @@ def test_configs(high, double):
     assert dqn.cfg.double is double and dqn.cfg.batch_size == 500 and dqn.cfg.initial_size == 5000
     assert dqn.cfg.max_size == 100_000 and dqn.cfg.target_update == 200 and dqn.cfg.hidden == (300, 300)
     assert dqn.cfg.optimizer == "rmsprop" and dqn.cfg.lr == 1e-3 and dqn.cfg.loss_function == "smooth_l1"
+    assert dqn.cfg.decisions_per_update == 10          # the cheaper default schedule (docs/prey_predator.md)
+    faithful = _cfg(["+exp=prey_predator", f"high={high}", "high.decisions_per_update=1"])
+    assert instantiate(faithful.agent, runs=1, seed=0, _convert_="all").blocks["C_H"].learner.cfg.decisions_per_update == 1
     low = g.blocks["C_L"]
     assert low.horizon == 10 and low.learner.n_episodes == 10 and low.policy.n_features == 121
     torch.testing.assert_close(low.policy.sigma, torch.full((2, 2), 0.25, dtype=torch.float64))
