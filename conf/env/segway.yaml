@@ -6,7 +6,7 @@
 # env of the batch has fallen), so each run's E = 25 envs run synchronous waves of 25 episodes: the
 # original's update batches (returns unchanged; L is always the wave's length, so the true L comes
 # from `python -m hcgl_torchrl.experiments.segway <run dir>`; see docs/segway.md).
-# env._target_=envs.SegwayEnv: episodes end at the fall and envs restart at once (the trainer's
+# env._target_=envs.SegwayEnv ~env.wave_quantum: episodes end at the fall and envs restart at once (the trainer's
 # default behaviour, which cuts long episodes at the phase's quota).
 _target_: hcgl_torchrl.experiments.segway.SegwayPaddedEnv
 # A wave whose envs have all fallen ends at the next multiple of this many steps (a divisor of the
