@@ -40,6 +40,7 @@ from ..features import StateFeatures, active_features, feature_returns, features
 from ..phase2 import solve_some_irl, some_irl_terms
 from ..phase2.hessian_cuts import hessian_cuts
 from .common import generator, solve_or_relax, stats
+from .config import _need
 from .ship_data import PeakRSS, expert_demonstrations, fix_malloc_threshold
 from .ship_rl import expert_params, make_env, policy_features, reinforce, reward_features, rollout
 
@@ -50,20 +51,6 @@ _CON = {"some_irl": "none", "some_irl_hessian": "hessian", "some_irl_curvature":
 
 
 # ---------------------------------------------------------------------------------------- config
-def _need(c, key, ok, allowed):
-    node = c
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            raise ValueError(f"config key `irl.{key}` is missing: expected {allowed}")
-        node = node[part]
-    try:
-        good = bool(ok(node))
-    except (TypeError, ValueError):
-        good = False
-    if not good:
-        raise ValueError(f"config key `irl.{key}` = {node!r} is not allowed: expected {allowed}")
-
-
 def _int(v, lo=1):
     return isinstance(v, int) and not isinstance(v, bool) and v >= lo
 
