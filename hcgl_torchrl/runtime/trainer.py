@@ -92,8 +92,10 @@ class Trainer:
         kept = []
         if n_episodes == 0:
             return tracker, stats, kept
+        # device=env.device: with the default (policy/storing devices None) TorchRL casts the whole
+        # carrier with .to(env_device) on every step, ~0.3 ms of a ~2.5 ms ship-steering cycle (measured)
         collector = Collector(self.tenv, self.agent, frames_per_batch=self.R * self.E * self.T, total_frames=-1,
-                              auto_register_policy_transforms=False)
+                              auto_register_policy_transforms=False, device=self.tenv.device)
         try:
             for i, batch in enumerate(collector):
                 self.env_steps += batch.numel()
