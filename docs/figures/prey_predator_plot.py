@@ -3,7 +3,7 @@
     python docs/figures/prey_predator_plot.py DQN=/tmp/runs/pp_dqn5 DDQN=/tmp/runs/pp_ddqn5 \
         follow=/tmp/runs/pp_follow5
 
-writes docs/figures/prey_predator_{J,L}.png: the mean over runs per epoch (band: +- one std over
+writes docs/figures/prey_predator_{J,L}.png (``--prefix NAME``: NAME_{J,L}.png): the mean over runs per epoch (band: +- one std over
 runs) of every labelled run directory, and the original code's learning curve of REFERENCE §3
 (J at epochs 0/1/5/10/20 for DQN and DDQN, mean over 25 runs, as markers; its final e49 J and L as
 dotted lines). The x axis stops at epoch 10 while the runs are shorter.
@@ -42,8 +42,11 @@ def load(run_dir: str) -> dict[str, np.ndarray]:
 
 
 def main(args: list[str]) -> None:
+    prefix = "prey_predator"
+    if len(args) >= 2 and args[0] == "--prefix":
+        prefix, args = args[1], args[2:]
     if not args or any("=" not in a for a in args):
-        raise SystemExit("usage: prey_predator_plot.py LABEL=RUN_DIR [LABEL=RUN_DIR ...]")
+        raise SystemExit("usage: prey_predator_plot.py [--prefix NAME] LABEL=RUN_DIR [LABEL=RUN_DIR ...]")
     data = {a.split("=", 1)[0]: load(a.split("=", 1)[1]) for a in args}
     for key, ylabel in (("J", "J (discounted return, eval)"), ("L", "L (episode length, eval)")):
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
@@ -67,7 +70,7 @@ def main(args: list[str]) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(OUT / f"prey_predator_{key}.png", dpi=110)
+        fig.savefig(OUT / f"{prefix}_{key}.png", dpi=110)
         plt.close(fig)
 
 
