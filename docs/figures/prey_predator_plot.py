@@ -10,7 +10,6 @@ dotted lines). The x axis stops at epoch 10 while the runs are shorter.
 """
 from __future__ import annotations
 
-import csv
 import sys
 from pathlib import Path
 
@@ -18,27 +17,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from run_metrics import load  # noqa: E402  (docs/figures is the script's folder)
 
 OUT = Path(__file__).resolve().parent
 ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
 ORIGINAL_J = {"DQN": [-542.8, -373.2, -324.7, -316.1, -274.5, -261.7],
               "DDQN": [-542.3, -372.1, -309.0, -289.1, -263.4, -271.1]}
 ORIGINAL_FINAL_L = {"DQN": 181, "DDQN": 194}
-
-
-def load(run_dir: str) -> dict[str, np.ndarray]:
-    """metrics.csv -> {"epoch": [n], "J": [runs, n], "L": [runs, n]}."""
-    rows = list(csv.DictReader(open(Path(run_dir) / "metrics.csv")))
-    epochs = sorted({int(r["epoch"]) for r in rows})
-    runs = sorted({int(r["run"]) for r in rows})
-    out = {"epoch": np.array(epochs)}
-    for key in ("J", "L"):
-        a = np.full((len(runs), len(epochs)), np.nan)
-        for r in rows:
-            a[runs.index(int(r["run"])), epochs.index(int(r["epoch"]))] = float(r[key])
-        out[key] = a
-    return out
 
 
 def main(args: list[str]) -> None:

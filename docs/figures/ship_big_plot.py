@@ -8,7 +8,6 @@ of REFERENCE §3 (J at epochs 0/1/5/10/20/49) and final L as markers.
 """
 from __future__ import annotations
 
-import csv
 import sys
 from pathlib import Path
 
@@ -16,27 +15,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from run_metrics import load  # noqa: E402  (docs/figures is the script's folder)
 
 OUT = Path(__file__).resolve().parent
 ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
 ORIGINAL_J = {"HCGL": [-98.9, -97.9, -97.6, -96.0, -90.8, -87.5],
               "Ghavamzadeh": [-98.9, -98.0, -96.0, -94.7, -93.5, -92.9]}
 ORIGINAL_FINAL_L = {"HCGL": 244, "Ghavamzadeh": 163}
-
-
-def load(run_dir: str) -> dict[str, np.ndarray]:
-    """metrics.csv -> {"epoch": [n], "J": [runs, n], "L": [runs, n]}."""
-    rows = list(csv.DictReader(open(Path(run_dir) / "metrics.csv")))
-    epochs = sorted({int(r["epoch"]) for r in rows})
-    runs = sorted({int(r["run"]) for r in rows})
-    out = {"epoch": np.array(epochs)}
-    for key in ("J", "L"):
-        a = np.full((len(runs), len(epochs)), np.nan)
-        for r in rows:
-            a[runs.index(int(r["run"])), epochs.index(int(r["epoch"]))] = float(r[key])
-        out[key] = a
-    return out
 
 
 def main(args: list[str]) -> None:
