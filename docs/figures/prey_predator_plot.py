@@ -17,7 +17,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from run_metrics import load  # noqa: E402  (docs/figures is the script's folder)
+from run_metrics import load, plot_mean_band  # noqa: E402  (docs/figures is the script's folder)
 
 OUT = Path(__file__).resolve().parent
 ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
@@ -35,10 +35,8 @@ def main(args: list[str]) -> None:
     data = {a.split("=", 1)[0]: load(a.split("=", 1)[1]) for a in args}
     for key, ylabel in (("J", "J (discounted return, eval)"), ("L", "L (episode length, eval)")):
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        for i, (label, d) in enumerate(data.items()):
-            m, s = d[key].mean(0), d[key].std(0, ddof=1) if d[key].shape[0] > 1 else 0 * d[key][0]
-            line, = ax.plot(d["epoch"], m, "-o", ms=3, label=f"{label} ({d[key].shape[0]} runs)")
-            ax.fill_between(d["epoch"], m - s, m + s, color=line.get_color(), alpha=0.2)
+        for label, d in data.items():
+            line = plot_mean_band(ax, d, key, label)
             if key == "J" and label in ORIGINAL_J:
                 ax.plot(ORIGINAL_EPOCHS[:-1], ORIGINAL_J[label][:-1], "x--", color=line.get_color(), alpha=0.7,
                         label=f"{label} original (25 runs)")

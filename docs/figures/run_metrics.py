@@ -19,3 +19,12 @@ def load(run_dir: str) -> dict[str, np.ndarray]:
             a[runs.index(int(r["run"])), epochs.index(int(r["epoch"]))] = float(r[key])
         out[key] = a
     return out
+
+
+def plot_mean_band(ax, d: dict, key: str, label: str):
+    """Plot the mean over runs of ``d[key]`` per epoch with a +- one-std band; returns the line."""
+    m = d[key].mean(0)
+    s = d[key].std(0, ddof=1) if d[key].shape[0] > 1 else 0 * m
+    line, = ax.plot(d["epoch"], m, "-o", ms=3, label=f"{label} ({d[key].shape[0]} runs)")
+    ax.fill_between(d["epoch"], m - s, m + s, color=line.get_color(), alpha=0.2)
+    return line

@@ -15,7 +15,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from run_metrics import load  # noqa: E402  (docs/figures is the script's folder)
+from run_metrics import load, plot_mean_band  # noqa: E402  (docs/figures is the script's folder)
 
 OUT = Path(__file__).resolve().parent
 ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
@@ -31,10 +31,7 @@ def main(args: list[str]) -> None:
     for key, ylabel in (("J", "J (discounted return, eval)"), ("L", "L (episode length, eval)")):
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
         for label, d in data.items():
-            m = d[key].mean(0)
-            s = d[key].std(0, ddof=1) if d[key].shape[0] > 1 else 0 * m
-            line, = ax.plot(d["epoch"], m, "-o", ms=3, label=f"{label} ({d[key].shape[0]} runs)")
-            ax.fill_between(d["epoch"], m - s, m + s, color=line.get_color(), alpha=0.2)
+            line = plot_mean_band(ax, d, key, label)
             if key == "J" and label in ORIGINAL_J:
                 ax.plot(ORIGINAL_EPOCHS, ORIGINAL_J[label], "x--", color=line.get_color(), alpha=0.7,
                         label=f"{label} original")
