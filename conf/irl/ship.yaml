@@ -33,7 +33,10 @@ imitator:
   n_episodes: 10
   std: 0.05
   eps: 0.01
-# Second-order constraints of SOME-IRL (orig eps) and the retry of an infeasible one (see irl/nls.yaml).
+# Second-order constraints of SOME-IRL (orig eps) and the retry of an infeasible one. on_infeasible: relax
+# (retry once at the bound ref + relax_fraction * (lowest - ref): ref = 0 when the lowest reachable value is
+# negative, else the value at the unconstrained optimum -- no tile reward makes the estimated Hessian negative
+# definite here, docs/irl_ship.md) | skip (count as failed) | raise.
 # hessian.solver: cuts (cutting planes, irl/phase2/hessian_cuts.py: the cvxpy SDP of irl/phase2/solvers.py
 # needed > 4 GB and minutes for the 108 policy parameters) or sdp.
 constraints:

@@ -57,16 +57,21 @@ def rollout(env, act, steps: int, features=None, gamma: float = 1.0, keep: bool 
 
 
 def solve_or_relax(solve, eps: float, on_infeasible: str, relax_fraction: float):
-    """``solve(eps)``; if its constraint is infeasible and ``on_infeasible == "relax"``, retry once with
-    ``eps = relax_fraction * (-best)`` where ``best < 0`` is the lowest value reachable.  Returns
+    """``solve(eps)`` (constraint ``value <= -eps``); if it is infeasible and ``on_infeasible == "relax"``,
+    retry once with the bound ``ref + relax_fraction * (best - ref)``: ``best`` is the lowest value
+    reachable on the simplex and ``ref`` the weakest bound that still means something -- 0 (a maximum)
+    when ``best < 0``, else the value at the unconstrained optimum (``IRLSolverError.reference``; a
+    departure from the thesis, docs/irl_ship.md: no reward makes the estimated Hessian negative
+    definite, so the retry asks for the reward as far towards it as ``relax_fraction`` says).  Returns
     ``(estimate or None, eps_used or None, status)`` with status ``ok`` / ``relaxed`` / ``failed``."""
     try:
         return solve(eps), eps, "ok"
     except IRLSolverError as err:
         if on_infeasible == "raise":
             raise
-        if on_infeasible == "relax" and err.best is not None and err.best < 0:
-            e2 = relax_fraction * (-err.best)
+        best, ref = err.best, (0.0 if err.best is not None and err.best < 0 else err.reference)
+        if on_infeasible == "relax" and best is not None and ref is not None and ref > best:
+            e2 = -(ref + relax_fraction * (best - ref))
             try:
                 return solve(e2), e2, "relaxed"
             except IRLSolverError:

@@ -168,9 +168,12 @@ def _recover(method, c, demos, terminated, theta, mean, cov, pfeat, feats, bins)
                 seen.append(err.best)
                 raise
 
-        w, _, status = solve_or_relax(tracked, float(pc[con]["eps"]), pc["on_infeasible"], float(pc["relax_fraction"]))
+        w, used, status = solve_or_relax(tracked, float(pc[con]["eps"]), pc["on_infeasible"], float(pc["relax_fraction"]))
+        what = "lambda_max" if con == "hessian" else "curvature"
+        if status == "relaxed":
+            status += f" to {what} <= {-used:.3g}"
         if seen and seen[0] is not None:
-            status += f" (lowest reachable {'lambda_max' if con == 'hessian' else 'curvature'} {seen[0]:.3g})"
+            status += f" (lowest reachable {what} {seen[0]:.3g})"
         return (torch.full((feats.n_features,), float("nan"), dtype=torch.float64) if w is None else w), status
     cl = c["classifiers"]
     data = step_data(demos, bins, terminated)

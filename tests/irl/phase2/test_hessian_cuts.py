@@ -41,3 +41,57 @@ def test_matches_the_sdp_on_random_problems(seed):
     assert f(w_cut) == pytest.approx(f(w_sdp), rel=1e-4, abs=1e-7)
     assert np.linalg.eigvalsh(np.einsum("k,kpq->pq", w_cut, H)).max() <= -eps + 1e-5
     assert min_lambda_max_cuts(H)[0] == pytest.approx(best, abs=1e-5)
+
+
+def _two_feature_offset_case():
+    # H(w) = diag(w0 - w1, w1 - w0) + 0.1 I: lambda_max = |w0 - w1| + 0.1 >= 0.1 everywhere (no reward makes it
+    # negative definite), lowest 0.1 at w = (1/2, 1/2).  M = [[1, 0]]: ||M w||^2 = w0^2, unconstrained optimum
+    # w = (0, 1) with lambda_max 1.1.
+    M = np.array([[1.0, 0.0]])
+    H = np.stack([np.diag([1.0, -1.0]), np.diag([-1.0, 1.0])]) + 0.1 * np.eye(2)
+    return M, H
+
+
+def test_infeasible_error_carries_lowest_and_reference():
+    M, H = _two_feature_offset_case()
+    with pytest.raises(IRLSolverError, match="infeasible") as err:
+        hessian_cuts(M, H, 0.05)
+    assert err.value.best == pytest.approx(0.1, abs=1e-6)
+    assert err.value.reference == pytest.approx(1.1, abs=1e-3)     # the QP solver's interior optimum
+
+
+def test_relaxed_positive_bound_by_hand():
+    # solve_or_relax: bound = ref + f (best - ref) = 1.1 + 0.5 (0.1 - 1.1) = 0.6, i.e. |w0 - w1| <= 0.5, and
+    # min w0^2 there is w0 = 0.25: w = (0.25, 0.75).
+    from irl.experiments.common import solve_or_relax
+
+    M, H = _two_feature_offset_case()
+    w, used, status = solve_or_relax(lambda e: hessian_cuts(M, H, e), 0.05, "relax", 0.5)
+    assert status == "relaxed"
+    assert used == pytest.approx(-0.6, abs=1e-3)
+    assert w.tolist() == pytest.approx([0.25, 0.75], abs=1e-3)
+    assert abs(w[0] - w[1]) + 0.1 <= -used + 1e-6
+    assert solve_or_relax(lambda e: hessian_cuts(M, H, e), 0.05, "skip", 0.5) == (None, None, "failed")
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_positive_bound_matches_a_cvxpy_sdp(seed):
+    # a random problem whose constraint lambda_max <= b > 0 is active, against cvxpy's lambda_max atom
+    import cvxpy as cp
+
+    g = np.random.default_rng(seed)
+    P, K = 4, 6
+    M = g.normal(size=(P, K))
+    A = g.normal(size=(K, P, P))
+    H = 0.5 * (A + A.transpose(0, 2, 1))
+    best, _ = min_lambda_max(H)
+    ref = np.linalg.eigvalsh(np.einsum("k,kpq->pq", hessian_cuts(M, H, -1e6), H)).max()
+    b = 0.5 * (max(best, 0.0) + ref) + 0.05
+    assert best < b < ref                                   # the bound is reachable and binds
+    w = cp.Variable(K)
+    Hw = sum(w[k] * H[k] for k in range(K))
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(M @ w)), [w >= 0, cp.sum(w) == 1, cp.lambda_max(Hw) <= b])
+    prob.solve(solver="CLARABEL")
+    w_cut = hessian_cuts(M, H, -b)
+    assert float(np.sum((M @ w_cut) ** 2)) == pytest.approx(prob.value, rel=1e-4, abs=1e-7)
+    assert np.linalg.eigvalsh(np.einsum("k,kpq->pq", w_cut, H)).max() <= b + 1e-5
