@@ -44,18 +44,24 @@ def _top(Hw: np.ndarray, above: float, n: int):
 
 
 def _cut_rows(H: np.ndarray, V: np.ndarray) -> np.ndarray:
-    """``[n_cuts, K]``: ``v_j' H_k v_j`` for each column ``v_j`` of ``V``."""
-    return np.einsum("pj,kpq,qj->jk", V, H, V)
+    """``[n_cuts, K]``: ``v_j' H_k v_j`` for each column ``v_j`` of ``V`` (batched matmul, BLAS)."""
+    return np.einsum("pj,kpj->jk", V, np.matmul(H, V))
+
+
+def _combine(H: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``sum_k w_k H_k`` as one matrix-vector product."""
+    K, P, _ = H.shape
+    return (w @ H.reshape(K, P * P)).reshape(P, P)
 
 
 def _lmax(H: np.ndarray, w: np.ndarray) -> float:
-    Hw = np.einsum("k,kpq->pq", w, H)
+    Hw = _combine(H, w)
     return float(np.linalg.eigvalsh(0.5 * (Hw + Hw.T))[-1])
 
 
 def min_lambda_max_cuts(H, tol: float = 1e-7, max_iter: int = 300, cuts_per_iter: int = 10,
                         time_limit: float = float("inf"), above: float | None = None, reference: float | None = None,
-                        gap: float = 0.1) -> tuple[float, np.ndarray]:
+                        gap: float = 0.25, start=None) -> tuple[float, np.ndarray]:
     """``min_omega lambda_max(H(omega))`` on the simplex by cutting planes on the epigraph (LP, HiGHS).
 
     Returns ``(best, omega)``: the lowest ``lambda_max`` of the iterates (an upper bound of the minimum,
@@ -63,16 +69,16 @@ def min_lambda_max_cuts(H, tol: float = 1e-7, max_iter: int = 300, cuts_per_iter
     ``time_limit`` seconds, or -- with ``above`` -- as soon as ``best <= above``, or once the lower bound
     exceeds ``above`` (no ``omega`` reaches it) and ``best`` is within ``gap * (reference - lower)`` of it, ``reference`` being
     ``lambda_max`` at some other point (the unconstrained optimum): then ``best`` is known well enough to
-    relax towards."""
+    relax towards.  The first iterate is ``start`` (the simplex centre by default)."""
     from scipy.optimize import linprog
 
     t0 = time.perf_counter()
     H = _np(H)
     K = H.shape[0]
-    w = np.full(K, 1.0 / K)
+    w = np.full(K, 1.0 / K) if start is None else project_simplex(start)
     rows, best, best_w = [], np.inf, w
     for _ in range(max_iter):
-        ev, V = _top(np.einsum("k,kpq->pq", w, H), -np.inf, cuts_per_iter)
+        ev, V = _top(_combine(H, w), -np.inf, cuts_per_iter)
         if ev[-1] < best:
             best, best_w = float(ev[-1]), w
         if above is not None and best <= above:
@@ -145,7 +151,7 @@ def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_
     ref = _lmax(H, w)
     if ref <= -eps + tol * max(1.0, abs(eps)):
         return w                                              # the unconstrained optimum already complies
-    best, at = min_lambda_max_cuts(H, time_limit=time_limit, above=-eps, reference=ref)
+    best, at = min_lambda_max_cuts(H, time_limit=time_limit, above=-eps, reference=ref, start=w)
     floor = 1e-9 * max(float(np.abs(H).max()), 1e-300)
     if abs(best) <= floor:
         best = 0.0          # numerically zero (e.g. N < P: the estimate is singular)
@@ -156,7 +162,7 @@ def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_
     for _ in range(max_iter):
         if time.perf_counter() - t0 > time_limit:
             break
-        ev, V = _top(np.einsum("k,kpq->pq", w, H), -eps, cuts_per_iter)
+        ev, V = _top(_combine(H, w), -eps, cuts_per_iter)
         if ev[-1] <= -eps + tol * max(1.0, abs(eps)):
             return w
         rows.append(_cut_rows(H, V))
