@@ -121,10 +121,13 @@ def rollout(env: ShipSteeringEnv, theta: torch.Tensor, pfeat, horizon: int, gamm
     gate = torch.zeros(B, dtype=torch.bool)
     rec = ([], [], [], [])
     disc = 1.0
+    # the whole episode's noise at once, row b first: episode b's draws do not depend on how long the
+    # other episodes of the batch last, nor on how many follow it (runs appended later keep the earlier ones')
+    noise = torch.randn(B, int(horizon), generator=generator, dtype=dt) if std > 0 else None
     for t in range(int(horizon)):
         f = pfeat(x)
         mean = (f * theta).sum(-1)
-        u = mean if std <= 0 else mean + std * torch.randn(B, generator=generator, dtype=dt)
+        u = mean if std <= 0 else mean + std * noise[:, t]
         nxt, r, term = env._dynamics(x, u.unsqueeze(-1))
         r, term = r[:, 0], term[:, 0]
         a = alive.to(dt)
