@@ -44,6 +44,23 @@ def test_rollout_is_the_environment_step_by_step():
     assert torch.allclose(J, out["J"])
 
 
+def test_exploring_rollout_rows_are_independent():
+    # episode b's noise is row b of one [B, horizon] draw: changing (or shortening) another row's episode,
+    # or appending rows, leaves it unchanged -- so one recovered reward's imitator cannot move another's
+    env = make_env(80)
+    pf = policy_features(env, [2, 2, 2, 1])
+    th = _theta(pf.n_features, 3)
+    run = lambda t: rollout(env, t, pf, 80, 0.99, std=0.05, generator=torch.Generator().manual_seed(7))  # noqa: E731
+    a = run(th)
+    th2 = th.clone()
+    th2[0] = 5.0                                                  # row 0 now leaves the field at once
+    b = run(th2)
+    c = run(torch.cat([th, th[:1]]))                              # one row appended
+    assert int(b["length"][0]) < int(a["length"][0])
+    for k in ("J", "length"):
+        assert torch.equal(a[k][1:], b[k][1:]) and torch.equal(a[k], c[k][:3])
+
+
 def test_streamed_feature_returns_match_irl_features():
     env = make_env(80)
     pf, rf = policy_features(env, [2, 2, 2, 1]), reward_features(env, "tiles")
