@@ -47,7 +47,7 @@ def first_episode_eval(run_dir, envs: int = 50, seed: int = 12345, steps_per_bat
     # one "run" per environment: its list of episodes in time order
     tracker = EpisodeTracker((R * envs, 1), env.gamma)
     collector = Collector(tenv, agent, frames_per_batch=R * envs * steps_per_batch, total_frames=-1,
-                          auto_register_policy_transforms=False)
+                          device=tenv.device, auto_register_policy_transforms=False)   # as Trainer._phase
     try:
         for i, batch in enumerate(collector):
             tracker.update(batch)
