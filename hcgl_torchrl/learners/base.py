@@ -60,14 +60,13 @@ class EpisodicLearner:
     def observe(self, data) -> dict | None:
         """Consume a block's :class:`~hcgl_torchrl.induced.InducedData`; update the runs that have
         ``n_episodes`` complete episodes; return their statistics (or ``None``)."""
-        batch = self.ingest(data)
+        self._add(data)
         out, count = None, torch.zeros(self.n_runs, dtype=torch.long)
-        while batch is not None:  # several batches' worth of episodes: one update each, oldest first
+        for batch in self.buffer.pop_all():  # several batches' worth of episodes: one update each, oldest first
             stats = self.update(batch)
             out = stats if out is None else {
                 k: torch.where(batch.ready, v, out[k]) if k in out else v for k, v in stats.items()}
             count += batch.ready.long()
-            batch = self.buffer.pop()
         if out is None:
             return None
         self.n_updates += count
@@ -77,10 +76,13 @@ class EpisodicLearner:
 
     def ingest(self, data) -> EpisodeBatch | None:
         """Check and buffer ``data``; return the next ready batch (removed from the buffer) or ``None``."""
+        self._add(data)
+        return self.buffer.pop()
+
+    def _add(self, data) -> None:
         self.block = getattr(data, "block", None)
         self._check_finite(data)
         self.buffer.add(data, self.transition_fields(data.transitions) if len(data.transitions) else {})
-        return self.buffer.pop()
 
     def drop_incomplete(self) -> None:
         """Forget buffered transitions of unfinished episodes (called by ``CompiledGraph.reset_induced``:

@@ -126,11 +126,19 @@ class EpisodeBuffer:
                    "length": ep["length"].long()}
             self._ep = self._cat(self._ep, new)
 
-    # ------------------------------------------------------------------ popping a batch
+    # ------------------------------------------------------------------ popping batches
     def pop(self) -> EpisodeBatch | None:
         """The next batch (removing what it uses), or ``None`` when no run has ``n`` usable episodes."""
+        batches = self.pop_all(limit=1)
+        return batches[0] if batches else None
+
+    def pop_all(self, limit: int | None = None) -> list[EpisodeBatch]:
+        """Every batch the buffer holds, oldest first (at most ``limit``), removed in one pass: the same
+        batches as calling :meth:`pop` until it gives ``None`` -- batch ``j`` takes each run's usable
+        episodes of arrival rank ``j n .. (j + 1) n - 1``, for the runs that have that many -- without
+        filtering the whole buffer once per batch."""
         if self._ep is None:
-            return None
+            return []
         ep, R, n = self._ep, self.n_runs, self.n
         P = ep["code"].shape[0]
         tr_code = self._tr["code"] if self._tr is not None else torch.zeros(0, dtype=torch.long)
@@ -145,8 +153,12 @@ class EpisodeBuffer:
         start = torch.cumsum(per, 0) - per
         rank = torch.empty_like(order)
         rank[order] = torch.arange(P) - start[bucket[order]]
-        ready = per[:R] >= n
-        selected = usable & ready[ep["run"].clamp(max=R - 1)] & (rank < n)
+        k = int((per[:R] // n).max())
+        if limit is not None:
+            k = min(k, int(limit))
+        full = per[:R] // n                                       # complete batches per run
+        wave = rank // n                                          # the batch an episode belongs to
+        selected = usable & (wave < torch.minimum(full, torch.tensor(k))[ep["run"].clamp(max=R - 1)])
         drop = ~usable
         # transitions -> their episode
         ep_sorted, ep_order = torch.sort(ep["code"])
@@ -155,18 +167,30 @@ class EpisodeBuffer:
         tr_ep = ep_order[pos]
         tr_sel = match & selected[tr_ep]
         tr_drop = match & drop[tr_ep]
-        batch = self._dense(tr_sel, tr_ep, rank, ready) if bool(ready.any()) else None
+        batches = []
+        if k:
+            # the selected transitions once, grouped by batch (a stable sort keeps their order)
+            idx = tr_sel.nonzero()[:, 0]
+            w = wave[tr_ep[idx]]
+            w, perm = torch.sort(w, stable=True)
+            idx = idx[perm]
+            sel = {k_: v[idx] for k_, v in self._tr.items()}
+            r_of = rank[tr_ep[idx]] - w * n
+            bounds = torch.searchsorted(w, torch.arange(k + 1)).tolist()
+            for j in range(k):
+                a, b = bounds[j], bounds[j + 1]
+                batches.append(self._dense({k_: v[a:b] for k_, v in sel.items()}, r_of[a:b], full > j))
         keep_ep = ~(selected | drop)
-        self._ep = {k: v[keep_ep] for k, v in ep.items()} if bool(keep_ep.any()) else None
+        self._ep = {k_: v[keep_ep] for k_, v in ep.items()} if bool(keep_ep.any()) else None
         if self._tr is not None:
             keep_tr = ~(tr_sel | tr_drop)
-            self._tr = {k: v[keep_tr] for k, v in self._tr.items()} if bool(keep_tr.any()) else None
-        return batch
+            self._tr = {k_: v[keep_tr] for k_, v in self._tr.items()} if bool(keep_tr.any()) else None
+        return batches
 
-    def _dense(self, tr_sel, tr_ep, rank, ready) -> EpisodeBatch:
+    def _dense(self, tr: dict, rank: torch.Tensor, ready: torch.Tensor) -> EpisodeBatch:
+        """``tr``: one batch's transitions; ``rank``: each one's episode slot in its run."""
         R, n = self.n_runs, self.n
-        tr = {k: v[tr_sel] for k, v in self._tr.items()}
-        slot = tr["run"] * n + rank[tr_ep[tr_sel]]
+        slot = tr["run"] * n + rank
         T = int(tr["step"].max()) + 1
         flat = slot * T + tr["step"]
 

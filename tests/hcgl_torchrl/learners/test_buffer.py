@@ -1,0 +1,76 @@
+"""EpisodeBuffer: which complete episodes make which batch, checked against a layout written out by hand."""
+import torch
+from tensordict import TensorDict
+
+from hcgl_torchrl.induced import InducedData
+from hcgl_torchrl.learners.buffer import EpisodeBuffer
+
+# (run, env, episode id, rewards of its transitions, complete?) in arrival order of the completions
+EPISODES = [
+    (0, 0, 0, [1.0], True),
+    (1, 0, 0, [10.0, 20.0], True),
+    (0, 1, 0, [2.0, 3.0], True),
+    (0, 0, 1, [4.0], True),
+    (1, 1, 0, [30.0], True),
+    (0, 1, 1, [5.0, 6.0, 7.0], True),
+    (0, 0, 2, [8.0], True),
+    (1, 0, 1, [40.0], True),
+    (0, 1, 2, [9.0], False),            # still running: stays
+]
+MISSING = (1, 1, 1, [50.0, 60.0])       # completed, but its first transition was never seen: dropped
+
+
+def _data():
+    tr, ep = [], []
+    for run, env, e, rewards, done in EPISODES:
+        tr += [(run, env, e, k, r) for k, r in enumerate(rewards)]
+        if done:
+            ep.append((run, env, e, len(rewards)))
+    run, env, e, rewards = MISSING
+    tr.append((run, env, e, 1, rewards[1]))
+    ep.append((run, env, e, len(rewards)))
+    t = torch.tensor([x[:4] for x in tr])
+    transitions = TensorDict({
+        "batch_index": t[:, :2], "run": t[:, 0], "episode": t[:, 2], "step": t[:, 3],
+        "reward": torch.tensor([[x[4]] for x in tr], dtype=torch.float64),
+        "n_steps": torch.ones(len(tr), dtype=torch.long)}, batch_size=[len(tr)])
+    e = torch.tensor(ep)
+    episodes = TensorDict({"batch_index": e[:, :2], "run": e[:, 0], "episode": e[:, 2], "length": e[:, 3]},
+                          batch_size=[len(ep)])
+    return InducedData("C", transitions, episodes)
+
+
+def _buffer():
+    b = EpisodeBuffer(n_runs=2, n_episodes=2, gamma=1.0)
+    d = _data()
+    b.add(d, {"r": d.transitions["reward"]})
+    return b
+
+
+def test_pop_all_batches_by_hand():
+    batches = _buffer().pop_all()
+    # run 0's complete episodes in arrival order: returns 1, 5, 4, 18, 8; run 1's: 30, 30, 40 (MISSING dropped)
+    assert len(batches) == 2
+    assert batches[0].ready.tolist() == [True, True]
+    assert batches[0].returns.tolist() == [[1.0, 5.0], [30.0, 30.0]]
+    assert batches[0].length.tolist() == [[1, 2], [2, 1]]
+    assert batches[1].ready.tolist() == [True, False]
+    assert batches[1].returns[0].tolist() == [4.0, 18.0]
+    assert batches[1].length[0].tolist() == [1, 3]
+    assert batches[1].fields["r"][0, 1, :, 0].tolist() == [5.0, 6.0, 7.0]
+
+
+def test_pop_all_equals_popping_one_by_one_and_keeps_the_rest():
+    a, b = _buffer(), _buffer()
+    together = a.pop_all()
+    one_by_one = []
+    while (x := b.pop()) is not None:
+        one_by_one.append(x)
+    assert len(together) == len(one_by_one) == 2
+    for x, y in zip(together, one_by_one):
+        assert torch.equal(x.ready, y.ready) and torch.equal(x.mask, y.mask)
+        assert torch.equal(x.reward, y.reward) and torch.equal(x.fields["r"], y.fields["r"])
+    # left: run 0's episode (0, 2) (return 8), run 1's (0, 1) (return 40), and the running one's transition
+    assert a.counts().tolist() == b.counts().tolist() == [1, 1]
+    assert a.n_transitions == b.n_transitions == 3
+    assert a.pop_all(limit=1) == [] and a.n_transitions == 3
