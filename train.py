@@ -37,6 +37,7 @@ def check_config(cfg: DictConfig) -> None:
     need("trainer.train_episodes", lambda v: is_int(v) and v >= 0, "an int >= 0")
     need("trainer.eval_episodes", lambda v: is_int(v) and v > 0, "a positive int")
     need("trainer.steps_per_batch", lambda v: is_int(v) and v > 0, "a positive int")
+    need("trainer.synchronous", lambda v: v is None or isinstance(v, bool), "true or false")  # None: a run dir from before it
     need("dtype", lambda v: v in (None, "float32", "float64"), "null, float32 or float64")
     need("logger.backend", lambda v: v in ("csv", "wandb"), "csv or wandb (logger=csv|wandb)")
 
@@ -105,6 +106,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     trainer = Trainer(env, agent, train_episodes=cfg.trainer.train_episodes, eval_episodes=cfg.trainer.eval_episodes,
                       steps_per_batch=cfg.trainer.steps_per_batch,
                       max_batches_per_phase=cfg.trainer.max_batches_per_phase,
+                      synchronous=bool(cfg.trainer.get("synchronous") or False),
                       freeze=OmegaConf.to_container(cfg.trainer.freeze) if cfg.trainer.get("freeze") else None)
     trainer.env_steps = env_steps
     logger = make_logger(cfg, run_dir)

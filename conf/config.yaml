@@ -33,6 +33,10 @@ trainer:
   eval_episodes: 10
   # T: control cycles per collector batch (each batch is [R, E, T]).
   steps_per_batch: 100
+  # Train in synchronous waves (docs/train.md): each run's environments run one episode each, idle
+  # until all have ended, and restart together after the learners' update -- the original's one
+  # environment per run, with E of them in parallel. Costs the longest episode of every wave.
+  synchronous: false
   # Safety bound on collector batches per phase (raises a clear error if a phase never ends).
   max_batches_per_phase: 100000
   # Save the last evaluation epoch's transitions as a TensorDict replay buffer (read by irl/).

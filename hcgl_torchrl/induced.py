@@ -91,6 +91,9 @@ class InducedEnvironment:
             "terminated": batch.get(("next", "terminated"))[..., 0],
             "truncated": batch.get(("next", "truncated"))[..., 0],
         }
+        idle = batch.get(K.WAVE_IDLE_KEY, None)        # synchronous waves: idle steps make no decision
+        if idle is not None:
+            f["dec"] = f["dec"] & ~idle[..., 0]
         for k, key in b.policy_state_keys().items():
             f[f"policy_{k}"] = batch.get(K.nxt(key))
         f["term_x"] = torch.zeros_like(f["x"])

@@ -20,6 +20,8 @@ OBSERVATION_KEY = "observation"
 LAST_REWARD_KEY = (ROOT, "env", "reward")
 LAST_ACTION_KEY = (ROOT, "env", "action")
 IS_INIT_KEY = "is_init"
+WAVE_IDLE_KEY = "wave_idle"
+"""Synchronous waves (:mod:`hcgl_torchrl.runtime.waves`): True on an idle step, which is no episode's."""
 TERMINAL_FLAG_KEY = (ROOT, "_terminal_cycle")
 
 

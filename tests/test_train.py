@@ -61,6 +61,7 @@ def test_smoke_run_writes_outputs(exp, tmp_path):
 @pytest.mark.parametrize("override,key", [
     ("trainer.train_episodes=-5", "trainer.train_episodes"), ("runs=0", "runs"),
     ("trainer.eval_episodes=0", "trainer.eval_episodes"), ("dtype=float16", "dtype"),
+    ("trainer.synchronous=maybe", "trainer.synchronous"),
 ])
 def test_impossible_values(override, key, tmp_path):
     with pytest.raises(ValueError, match=rf"config key `{key}` = .* is not allowed: expected"):

@@ -18,6 +18,8 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
+from .waves import IDLE_KEY
+
 __all__ = ["EpisodeTracker"]
 
 
@@ -59,6 +61,10 @@ class EpisodeTracker:
         before = torch.where(s > 0, torch.gather(cs, 1, (s - 1).clamp(min=0)), torch.zeros_like(cs))
         seg = cs - before + torch.where(first_seg, self._ret.unsqueeze(-1), torch.zeros_like(cs))
         rows, cols = done.nonzero(as_tuple=True)
+        idle = batch.get(IDLE_KEY, None)
+        if idle is not None:          # an idle stretch of synchronous waves is no episode (runtime/waves)
+            real = ~idle[..., 0].reshape(-1, T)[rows, cols]
+            rows, cols = rows[real], cols[real]
         runs = rows // self.E
         rets, lens = seg[rows, cols], (k[rows, cols] + 1)
         keys = (self._t + cols - lens + 1) * self.E + rows % self.E   # start step * E + env index

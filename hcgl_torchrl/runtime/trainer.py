@@ -28,6 +28,7 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 
 from .episodes import EpisodeTracker
+from .waves import SynchronousWaves
 
 __all__ = ["Trainer", "EpochResult"]
 
@@ -52,10 +53,14 @@ class Trainer:
         steps_per_batch: the ``T`` of each collector batch.
         gamma: discount of J (the environment's).
         freeze: ``{control block name: n}``: no learning for that block in training epochs ``1..n``.
+        synchronous: train in synchronous waves (:mod:`~hcgl_torchrl.runtime.waves`): each run's
+            environments run one episode each and restart together, as the original's one
+            environment per run; evaluation is unchanged.
     """
 
     def __init__(self, env, agent, *, train_episodes: int, eval_episodes: int, steps_per_batch: int = 100,
-                 gamma: float | None = None, max_batches_per_phase: int = 100_000, freeze: dict | None = None):
+                 gamma: float | None = None, max_batches_per_phase: int = 100_000, freeze: dict | None = None,
+                 synchronous: bool = False):
         if len(env.batch_size) != 2:
             raise ValueError(f"Trainer: the env batch shape must be [R, E], got {list(env.batch_size)}")
         for name, v in (("train_episodes", train_episodes), ("eval_episodes", eval_episodes),
@@ -64,6 +69,11 @@ class Trainer:
                 raise ValueError(f"Trainer: {name} must be a positive int, got {v!r}")
         self.env, self.agent = env, agent
         self.tenv = agent.wrap_env(env)
+        if not isinstance(synchronous, bool):
+            raise ValueError(f"Trainer: synchronous must be true or false, got {synchronous!r}")
+        self.waves = SynchronousWaves() if synchronous else None
+        if self.waves is not None:                   # first: the graph's reward interface reads its zeros
+            self.tenv.insert_transform(0, self.waves)
         self.R, self.E = int(env.batch_size[0]), int(env.batch_size[1])
         self.train_episodes, self.eval_episodes = train_episodes, eval_episodes
         self.T = steps_per_batch
@@ -94,6 +104,8 @@ class Trainer:
             return tracker, stats, kept
         # device=env.device: with the default (policy/storing devices None) TorchRL casts the whole
         # carrier with .to(env_device) on every step, ~0.3 ms of a ~2.5 ms ship-steering cycle (measured)
+        if learn and self.waves is not None:
+            self.waves.start(self.T)                 # training in synchronous waves, one per batch boundary
         collector = Collector(self.tenv, self.agent, frames_per_batch=self.R * self.E * self.T, total_frames=-1,
                               auto_register_policy_transforms=False, device=self.tenv.device)
         try:
@@ -113,6 +125,8 @@ class Trainer:
                                        f"{tracker.counts().tolist()}); raise trainer.max_batches_per_phase")
         finally:
             collector.shutdown()
+            if self.waves is not None:
+                self.waves.stop()
         return tracker, stats, kept
 
     def evaluate(self, epoch: int, keep_batches: bool = False) -> EpochResult:

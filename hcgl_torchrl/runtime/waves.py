@@ -1,0 +1,109 @@
+"""Synchronous waves: the original's one-environment-per-run protocol with ``E`` environments per run.
+
+The original code ran one environment per run, so a learner that fits every ``n`` episodes saw ``n``
+consecutive episodes of one parameter version, whatever their lengths.  With ``E`` environments per
+run restarting as soon as their episode ends (the trainer's default), the episodes reach the learners
+in completion order, short ones first, and a fit mixes parameter versions (docs/train.md, "Known
+limitation").  :class:`SynchronousWaves` removes both, at the price of idle environments:
+
+* an environment whose episode has ended *idles*: its state is frozen, its reward is 0, it is not
+  done, and the root key ``"wave_idle"`` says so;
+* once every environment of its run (the last batch dimension) has ended, and at the next multiple of
+  ``quantum`` steps (the collector's batch length, so the learners have updated on the whole wave),
+  the run's idle environments are truncated; the collector resets them, and the run's next wave
+  starts together.
+
+The idle stretch is a fake episode for TorchRL.  :class:`~hcgl_torchrl.runtime.episodes.EpisodeTracker`
+skips episodes that end on an idle step, and the induced extractor (:mod:`hcgl_torchrl.induced`) makes
+no decision on idle steps, so learners never see them.  The base environment must be stateless in the
+TorchRL sense (its state is its observation keys, as every ``envs/`` environment): an idle step copies
+them from the step's input.  Training phases only (``Trainer(synchronous=True)``); inactive, the
+transform only writes ``"wave_idle" = False``.
+"""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Categorical
+from torchrl.envs import Transform
+
+from ..keys import WAVE_IDLE_KEY as IDLE_KEY
+
+__all__ = ["IDLE_KEY", "SynchronousWaves"]
+
+
+class SynchronousWaves(Transform):
+    """See the module docstring.  Put it first in the env's transforms (before the graph's reward
+    interface, which must read the zeroed reward)."""
+
+    def __init__(self):
+        super().__init__(in_keys=[], out_keys=[IDLE_KEY])
+        self.active, self.quantum, self.clock = False, 1, 0
+        self.waiting: torch.Tensor | None = None      # [*B]: the environment idles
+        self._released: torch.Tensor | None = None    # [*B]: its run's wave ended at the last step
+        self._state_keys = None
+
+    def start(self, quantum: int) -> None:
+        """Turn waves on for a phase whose collector batches are ``quantum`` steps long."""
+        if not isinstance(quantum, int) or quantum <= 0:
+            raise ValueError(f"SynchronousWaves: quantum must be a positive int (steps per batch), got {quantum!r}")
+        self.active, self.quantum, self.clock = True, quantum, 0
+        self.waiting = self._released = None
+
+    def stop(self) -> None:
+        self.active = False
+        self.waiting = self._released = None
+
+    def _flag(self, value: torch.Tensor) -> torch.Tensor:
+        return value.unsqueeze(-1)
+
+    def _reset(self, tensordict, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        B = tensordict_reset.batch_size
+        mask = tensordict.get("_reset", None) if tensordict is not None else None
+        if not self.active or self.waiting is None or mask is None:
+            self.waiting = torch.zeros(B, dtype=torch.bool, device=tensordict_reset.device)
+        else:
+            m = mask.reshape(B)
+            released = self._released if self._released is not None else torch.zeros_like(m)
+            # a real episode that ended starts idling; an idle one whose run's wave ended starts afresh
+            self.waiting = torch.where(m, ~released, self.waiting)
+        tensordict_reset.set(IDLE_KEY, self._flag(self.waiting & self.active))
+        return tensordict_reset
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        B = next_tensordict.batch_size
+        if not self.active or self.waiting is None:
+            next_tensordict.set(IDLE_KEY, torch.zeros((*B, 1), dtype=torch.bool, device=next_tensordict.device))
+            return next_tensordict
+        w = self.waiting
+        w1 = self._flag(w)
+        if self._state_keys is None:
+            self._state_keys = list(self.parent.base_env.full_observation_spec.keys(True, True))
+        for key in self._state_keys:                 # idle: the state does not move
+            nxt = next_tensordict.get(key)
+            next_tensordict.set(key, torch.where(w.reshape(*B, *([1] * (nxt.ndim - len(B)))), tensordict.get(key), nxt))
+        r = next_tensordict.get("reward")
+        next_tensordict.set("reward", torch.where(w1, torch.zeros_like(r), r))
+        term = next_tensordict.get("terminated") & ~w1
+        trunc = next_tensordict.get("truncated") & ~w1
+        ended = (term | trunc).reshape(B)
+        self.clock += 1
+        boundary = self.clock % self.quantum == 0
+        run_done = (w | ended).all(-1, keepdim=True).expand(B)
+        release = run_done & boundary
+        trunc = trunc | self._flag(release & w)
+        next_tensordict.set("terminated", term)
+        next_tensordict.set("truncated", trunc)
+        next_tensordict.set("done", term | trunc)
+        self._released = release
+        self.waiting = w & ~release
+        next_tensordict.set(IDLE_KEY, self._flag(self.waiting))
+        return next_tensordict
+
+    def transform_observation_spec(self, observation_spec):
+        B = observation_spec.shape
+        observation_spec[IDLE_KEY] = Categorical(2, shape=(*B, 1), dtype=torch.bool, device=observation_spec.device)
+        return observation_spec
+
+    def forward(self, tensordict):  # outside an env: no-op
+        return tensordict

@@ -1,0 +1,105 @@
+"""Synchronous waves against a trace written out by hand: a countdown env whose episode lengths are
+fixed per environment, so every idle step, restart and truncation is known in advance."""
+import torch
+from torchrl.envs import TransformedEnv
+
+from envs._base import BatchedEnv
+from hcgl_torchrl.runtime.episodes import EpisodeTracker
+from hcgl_torchrl.runtime.waves import IDLE_KEY, SynchronousWaves
+
+LENGTHS = [[1, 3, 2], [2, 2, 2]]          # episode length of each (run, env)
+
+
+class Countdown(BatchedEnv):
+    """State ``[k, L]``: ``k`` steps done of an episode of length ``L``; reward 1 per step."""
+
+    state_dim, action_dim, horizon, gamma = 2, 1, 1000, 1.0
+    default_dtype = torch.float64
+
+    def _initial_state(self, shape):
+        L = torch.tensor(LENGTHS, dtype=self.dtype_).expand(*shape)
+        return torch.stack([torch.zeros_like(L), L], -1)
+
+    def _dynamics(self, state, action):
+        k = state[..., :1] + 1
+        return torch.cat([k, state[..., 1:]], -1), torch.ones_like(k), k >= state[..., 1:]
+
+
+# root "wave_idle" at steps 0..11 (the step from that state is idle), quantum 4, written out by hand:
+# run 0: env 0 ends at 0, env 2 at 1, env 1 at 2; all idle at 3 = the first multiple-of-4 step (clock
+# 4), where the idle ones are truncated; the next wave starts at 4, then 8.  Run 1 ends at 1 everywhere.
+F, T = False, True
+IDLE = [[[F, T, T, T] * 3, [F, F, F, T] * 3, [F, F, T, T] * 3],
+        [[F, F, T, T] * 3, [F, F, T, T] * 3, [F, F, T, T] * 3]]
+REAL_END = [[[T, F, F, F] * 3, [F, F, T, F] * 3, [F, T, F, F] * 3],
+            [[F, T, F, F] * 3, [F, T, F, F] * 3, [F, T, F, F] * 3]]
+
+
+def _rollout(active=True):
+    env = Countdown([2, 3], seed=0)
+    waves = SynchronousWaves()
+    tenv = TransformedEnv(env, waves)
+    if active:
+        waves.start(4)
+    return tenv.rollout(12, break_when_any_done=False)
+
+
+def test_idle_steps_restarts_and_truncations_by_hand():
+    td = _rollout()
+    idle = td[IDLE_KEY][..., 0]
+    assert idle.tolist() == IDLE
+    done = td["next", "done"][..., 0]
+    released = torch.tensor([[[F, F, F, T] * 3] * 3] * 2)            # the idle ones truncated at 3, 7, 11
+    assert done.tolist() == (torch.tensor(REAL_END) | released).tolist()
+    assert td["next", "truncated"][..., 0].tolist() == (released & torch.tensor(IDLE)).tolist()
+    assert td["next", "reward"][..., 0].tolist() == (~torch.tensor(IDLE)).double().tolist()
+    k = td["observation"][..., 0]
+    assert (k[..., [0, 4, 8]] == 0).all()                           # every environment restarts together
+
+
+def test_tracker_counts_only_real_episodes():
+    td = _rollout()
+    tr = EpisodeTracker([2, 3], gamma=1.0)
+    tr.update(td[..., :6])
+    tr.update(td[..., 6:])                                          # straddling batches
+    assert tr.counts().tolist() == [9, 9]
+    assert sorted(tr.lengths[0]) == [1, 1, 1, 2, 2, 2, 3, 3, 3] and tr.lengths[1] == [2] * 9
+    assert sorted(tr.returns[0]) == [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0]
+
+
+def test_inactive_is_the_plain_env():
+    td = _rollout(active=False)
+    assert not td[IDLE_KEY].any()
+    plain = Countdown([2, 3], seed=0).rollout(12, break_when_any_done=False)
+    assert torch.equal(td["next", "done"], plain["next", "done"])
+    assert torch.equal(td["observation"], plain["observation"])
+
+
+def test_learners_see_no_idle_step_on_ship_hcgl():
+    # the ship HCGL agent rolled out in waves: every induced transition the extractor emits (C_H's and
+    # C_L's) starts on a real step, and C_H's complete induced episodes are exactly the real episodes
+    import sys
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    root = Path(__file__).resolve().parents[3]
+    sys.path.insert(0, str(root))
+    import train
+
+    with initialize_config_dir(config_dir=str(root / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["+exp=ship_steering_small", "runs=2", "envs_per_run=3"])
+    env, agent = train.build(cfg)
+    waves = SynchronousWaves()
+    tenv = agent.wrap_env(env)
+    tenv.insert_transform(0, waves)
+    waves.start(50)
+    td = tenv.rollout(400, policy=agent, break_when_any_done=False)
+    idle = td[IDLE_KEY][..., 0]
+    assert idle.any() and not idle.all()
+    data = agent.induced(td)
+    for name, d in data.items():
+        r, e, t = d.transitions["batch_index"][:, 0], d.transitions["batch_index"][:, 1], d.transitions["t"]
+        assert len(t) > 0 and not idle[r, e, t].any(), name
+    real_ends = int((td["next", "done"][..., 0] & ~idle).sum())
+    assert real_ends > 0 and data["C_H"].n_episodes == real_ends
