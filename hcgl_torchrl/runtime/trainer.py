@@ -16,7 +16,8 @@ two epochs); the block's own ``frozen`` is restored after each of those phases.
 
 Departures: the original code ran one environment per run, one run per process, in synchronised
 episodes.  REFERENCE §3 notes that counting completed episodes per run with partial resets gave the
-same learning curve with 2.4x fewer steps.
+same learning curve with 2.4x fewer steps; it biases what learners see towards short episodes
+(docs/train.md), which ``synchronous=True`` (:mod:`~hcgl_torchrl.runtime.waves`) removes.
 """
 from __future__ import annotations
 
