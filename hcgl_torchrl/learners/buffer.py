@@ -153,12 +153,10 @@ class EpisodeBuffer:
         start = torch.cumsum(per, 0) - per
         rank = torch.empty_like(order)
         rank[order] = torch.arange(P) - start[bucket[order]]
-        k = int((per[:R] // n).max())
-        if limit is not None:
-            k = min(k, int(limit))
         full = per[:R] // n                                       # complete batches per run
+        k = int(full.max()) if limit is None else min(int(full.max()), int(limit))
         wave = rank // n                                          # the batch an episode belongs to
-        selected = usable & (wave < torch.minimum(full, torch.tensor(k))[ep["run"].clamp(max=R - 1)])
+        selected = usable & (wave < full.clamp(max=k)[ep["run"].clamp(max=R - 1)])
         drop = ~usable
         # transitions -> their episode
         ep_sorted, ep_order = torch.sort(ep["code"])
