@@ -67,7 +67,7 @@ class SynchronousWaves(Transform):
             released = self._released if self._released is not None else torch.zeros_like(m)
             # a real episode that ended starts idling; an idle one whose run's wave ended starts afresh
             self.waiting = torch.where(m, ~released, self.waiting)
-        tensordict_reset.set(IDLE_KEY, self._flag(self.waiting & self.active))
+        tensordict_reset.set(IDLE_KEY, self._flag(self.waiting))   # all False when inactive
         return tensordict_reset
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:

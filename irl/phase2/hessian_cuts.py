@@ -55,8 +55,7 @@ def _combine(H: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def _lmax(H: np.ndarray, w: np.ndarray) -> float:
-    Hw = _combine(H, w)
-    return float(np.linalg.eigvalsh(0.5 * (Hw + Hw.T))[-1])
+    return float(_top(_combine(H, w), np.inf, 0)[0][-1])
 
 
 def min_lambda_max_cuts(H, tol: float = 1e-7, max_iter: int = 300, cuts_per_iter: int = 10,
