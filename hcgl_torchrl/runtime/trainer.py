@@ -56,7 +56,8 @@ class Trainer:
         freeze: ``{control block name: n}``: no learning for that block in training epochs ``1..n``.
         synchronous: train in synchronous waves (:mod:`~hcgl_torchrl.runtime.waves`): each run's
             environments run one episode each and restart together, as the original's one
-            environment per run; evaluation is unchanged.
+            environment per run, each run ``ceil(train_episodes / E)`` waves per epoch and then idle
+            (so it learns from that many episodes, as the original's run); evaluation is unchanged.
     """
 
     def __init__(self, env, agent, *, train_episodes: int, eval_episodes: int, steps_per_batch: int = 100,
@@ -106,7 +107,8 @@ class Trainer:
         # device=env.device: with the default (policy/storing devices None) TorchRL casts the whole
         # carrier with .to(env_device) on every step, ~0.3 ms of a ~2.5 ms ship-steering cycle (measured)
         if learn and self.waves is not None:
-            self.waves.start(self.T)                 # training in synchronous waves, one per batch boundary
+            # training in synchronous waves, one per batch boundary, each run exactly its quota of them
+            self.waves.start(self.T, quota=-(-n_episodes // self.E))
         collector = Collector(self.tenv, self.agent, frames_per_batch=self.R * self.E * self.T, total_frames=-1,
                               auto_register_policy_transforms=False, device=self.tenv.device)
         try:

@@ -11,7 +11,11 @@ limitation").  :class:`SynchronousWaves` removes both, at the price of idle envi
 * once every environment of its run (the last batch dimension) has ended, and at the next multiple of
   ``quantum`` steps (the collector's batch length, so the learners have updated on the whole wave),
   the run's idle environments are truncated; the collector resets them, and the run's next wave
-  starts together.
+  starts together;
+* with a ``quota`` of waves (``start(quantum, quota)``; the trainer gives ``ceil(episodes / E)``), a
+  run that has run its quota idles until the phase ends, as the original's run stopped after its
+  episodes: every run then learns from exactly its quota of episodes per phase, where a fast run
+  would otherwise keep running waves, and updating, until the slowest run is done.
 
 The idle stretch is a fake episode for TorchRL.  :class:`~hcgl_torchrl.runtime.episodes.EpisodeTracker`
 skips episodes that end on an idle step, and the induced extractor (:mod:`hcgl_torchrl.induced`) makes
@@ -38,21 +42,25 @@ class SynchronousWaves(Transform):
 
     def __init__(self):
         super().__init__(in_keys=[], out_keys=[IDLE_KEY])
-        self.active, self.quantum, self.clock = False, 1, 0
+        self.active, self.quantum, self.clock, self.quota = False, 1, 0, None
+        self.waves_run: torch.Tensor | None = None    # [*B[:-1]]: waves started by each run this phase
         self.waiting: torch.Tensor | None = None      # [*B]: the environment idles
         self._released: torch.Tensor | None = None    # [*B]: its run's wave ended at the last step
         self._state_keys = None
 
-    def start(self, quantum: int) -> None:
-        """Turn waves on for a phase whose collector batches are ``quantum`` steps long."""
+    def start(self, quantum: int, quota: int | None = None) -> None:
+        """Turn waves on for a phase whose collector batches are ``quantum`` steps long; each run runs
+        at most ``quota`` waves (``None``: no limit)."""
         if not isinstance(quantum, int) or quantum <= 0:
             raise ValueError(f"SynchronousWaves: quantum must be a positive int (steps per batch), got {quantum!r}")
-        self.active, self.quantum, self.clock = True, quantum, 0
-        self.waiting = self._released = None
+        if quota is not None and (not isinstance(quota, int) or isinstance(quota, bool) or quota <= 0):
+            raise ValueError(f"SynchronousWaves: quota must be a positive int (waves per run) or None, got {quota!r}")
+        self.active, self.quantum, self.clock, self.quota = True, quantum, 0, quota
+        self.waiting = self._released = self.waves_run = None
 
     def stop(self) -> None:
         self.active = False
-        self.waiting = self._released = None
+        self.waiting = self._released = self.waves_run = None
 
     def _flag(self, value: torch.Tensor) -> torch.Tensor:
         return value.unsqueeze(-1)
@@ -62,6 +70,7 @@ class SynchronousWaves(Transform):
         mask = tensordict.get("_reset", None) if tensordict is not None else None
         if not self.active or self.waiting is None or mask is None:
             self.waiting = torch.zeros(B, dtype=torch.bool, device=tensordict_reset.device)
+            self.waves_run = torch.ones(B[:-1], dtype=torch.int64, device=tensordict_reset.device)
         else:
             m = mask.reshape(B)
             released = self._released if self._released is not None else torch.zeros_like(m)
@@ -91,6 +100,9 @@ class SynchronousWaves(Transform):
         boundary = self.clock % self.quantum == 0
         run_done = (w | ended).all(-1, keepdim=True).expand(B)
         release = run_done & boundary
+        if self.quota is not None:                   # a run that has run its quota stays idle
+            release = release & (self.waves_run < self.quota).unsqueeze(-1)
+        self.waves_run = self.waves_run + release[..., 0].long()
         trunc = trunc | self._flag(release & w)
         next_tensordict.set("terminated", term)
         next_tensordict.set("truncated", trunc)

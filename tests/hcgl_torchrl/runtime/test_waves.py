@@ -35,12 +35,12 @@ REAL_END = [[[T, F, F, F] * 3, [F, F, T, F] * 3, [F, T, F, F] * 3],
             [[F, T, F, F] * 3, [F, T, F, F] * 3, [F, T, F, F] * 3]]
 
 
-def _rollout(active=True):
+def _rollout(active=True, quota=None):
     env = Countdown([2, 3], seed=0)
     waves = SynchronousWaves()
     tenv = TransformedEnv(env, waves)
     if active:
-        waves.start(4)
+        waves.start(4, quota=quota)
     return tenv.rollout(12, break_when_any_done=False)
 
 
@@ -55,6 +55,26 @@ def test_idle_steps_restarts_and_truncations_by_hand():
     assert td["next", "reward"][..., 0].tolist() == (~torch.tensor(IDLE)).double().tolist()
     k = td["observation"][..., 0]
     assert (k[..., [0, 4, 8]] == 0).all()                           # every environment restarts together
+
+
+def test_a_run_idles_after_its_quota_by_hand():
+    # quota 2: both runs run the waves starting at steps 0 and 4 as above, are not released at step 7
+    # (clock 8), and idle from step 8 on; the only truncation is the release at step 3
+    td = _rollout(quota=2)
+    idle = td[IDLE_KEY][..., 0]
+    assert idle.tolist() == [[row[:8] + [T] * 4 for row in run] for run in IDLE]
+    assert td["next", "truncated"][..., 0].tolist() == [[[F, F, F, T] + [F] * 8] * 3] * 2
+    assert td["next", "done"][..., 0].tolist() == [[row[:8] + [F] * 4 for row in run] for run in
+                                                   (torch.tensor(REAL_END) | torch.tensor([F, F, F, T] + [F] * 8)).tolist()]
+    tr = EpisodeTracker([2, 3], gamma=1.0)
+    tr.update(td)
+    assert tr.counts().tolist() == [6, 6]                           # 2 waves x 3 environments per run
+
+
+def test_quota_must_be_positive():
+    import pytest
+    with pytest.raises(ValueError, match="quota must be a positive int"):
+        SynchronousWaves().start(4, quota=0)
 
 
 def test_tracker_counts_only_real_episodes():
