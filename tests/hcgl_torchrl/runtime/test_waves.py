@@ -123,3 +123,39 @@ def test_learners_see_no_idle_step_on_ship_hcgl():
         assert len(t) > 0 and not idle[r, e, t].any(), name
     real_ends = int((td["next", "done"][..., 0] & ~idle).sum())
     assert real_ends > 0 and data["C_H"].n_episodes == real_ends
+
+
+class _SlowRun(Countdown):
+    """Run 0's episodes last 1 step, run 1's 6."""
+
+    def _initial_state(self, shape):
+        L = torch.tensor([[1.0] * 3, [6.0] * 3], dtype=self.dtype_).expand(*shape)
+        return torch.stack([torch.zeros_like(L), L], -1)
+
+
+class _EpisodeCounter:
+    def __init__(self):
+        self.seen = torch.zeros(2, dtype=torch.int64)
+
+    def observe(self, data):
+        self.seen += torch.bincount(data.episodes["run"].reshape(-1), minlength=2)
+        return None
+
+
+def test_trainer_gives_each_run_exactly_its_quota_of_episodes():
+    # 4 training episodes per run, 3 environments: 2 waves per run.  Run 1's waves take 6 steps (12 in
+    # all); run 0's take 2 (batches of 2 steps), so without the quota it would run 6 waves (18 episodes)
+    # meanwhile.  With it, the learner sees 2 x 3 = 6 episodes of each run, the original's count.
+    from hcgl_torchrl.blocks import ControlBlock
+    from hcgl_torchrl.graph import ACTION, REWARD, STATE, ControlGraph
+    from hcgl_torchrl.runtime.trainer import Trainer
+
+    env = _SlowRun([2, 3], seed=0)
+    counter = _EpisodeCounter()
+    g = ControlGraph()
+    g.add("C", ControlBlock(lambda x: torch.zeros(*x.shape[:-1], 1, dtype=x.dtype), learner=counter,
+                            in_dim=2, out_dim=1))
+    g.data(STATE, "C").data("C", ACTION).reward(REWARD, "C")
+    tr = Trainer(env, g.compile(env=env), train_episodes=4, eval_episodes=1, steps_per_batch=2, synchronous=True)
+    tr.train_epoch(1)
+    assert counter.seen.tolist() == [6, 6]
