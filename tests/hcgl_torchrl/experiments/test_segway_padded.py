@@ -135,9 +135,11 @@ def test_synchronous_reference_side_by_side_equals_alone():
     both = synchronous_reference(("rwr_rwr", "flat_reps"), **kw)
     for a in ("rwr_rwr", "flat_reps"):
         alone = synchronous_reference(a, **kw)
+        # equal up to rounding: a row's floating-point result may depend on its place in the batch
+        # (vectorised kernels; seen at 2e-9 relative on one CPU)
         for e in (0, 1):
-            assert alone[e] == pytest.approx(both[a][e], rel=1e-9)
-        assert torch.allclose(torch.tensor(alone["final"]["mean"]), torch.tensor(both[a]["final"]["mean"]), rtol=1e-9)
+            assert alone[e] == pytest.approx(both[a][e], rel=1e-6)
+        assert torch.allclose(torch.tensor(alone["final"]["mean"]), torch.tensor(both[a]["final"]["mean"]), rtol=1e-6)
     with pytest.raises(ValueError, match="agent must be one of"):
         synchronous_reference("rwr", **kw)
 
@@ -148,8 +150,10 @@ def test_synchronous_reference_high_level_learner_follows_the_pair():
     from hcgl_torchrl.experiments.segway import synchronous_reference
 
     kw = dict(runs=2, epochs=3, eval_epochs=(2, 3), env_kwargs={"horizon": 40}, dtype=torch.float64)
-    out = synchronous_reference(("rwr_rwr", "reps_rwr"), **kw)
-    assert out["rwr_rwr"][2] == pytest.approx(out["reps_rwr"][2], rel=1e-12)
+    # each pair alone, so both compute in the same batch places: bitwise equal while C_H is frozen
+    # (side by side, rounding that depends on the place in the batch grows over 2 epochs of Segway)
+    out = {a: synchronous_reference(a, **kw) for a in ("rwr_rwr", "reps_rwr")}
+    assert out["rwr_rwr"][2] == out["reps_rwr"][2]
     h_rwr = torch.tensor(out["rwr_rwr"]["final"]["mean"])[:, 0]
     h_reps = torch.tensor(out["reps_rwr"]["final"]["mean"])[:, 0]
     assert not torch.allclose(h_rwr, h_reps)
