@@ -6,9 +6,9 @@ mean discounted return J and mean length L of the evaluation episodes.  Data com
 ``Collector`` driving the compiled graph over ``graph.wrap_env(env)`` in ``[R, E, T]`` batches;
 every environment restarts as soon as its episode ends, and a phase ends when every run has
 completed its episode quota (a run that finishes early keeps collecting -- and learning, in training
--- until the slowest run is done; in synchronous waves it idles instead).  Evaluation averages each run's first ``eval_episodes`` episodes
-in *start* order and runs until they have all ended: the first ones to end would favour short
-episodes (:mod:`~hcgl_torchrl.runtime.episodes`).
+-- until the slowest run is done; in synchronous waves it idles instead).  Evaluation averages each
+run's first ``eval_episodes`` episodes in *start* order and runs until they have all ended: the
+first ones to end would favour short episodes (:mod:`~hcgl_torchrl.runtime.episodes`).
 
 ``freeze={block: n}`` keeps control block ``block`` from learning in training epochs 1..n (its
 policy still acts and explores; thesis §4.3.2: the Segway's high level is not updated for the first
