@@ -15,9 +15,10 @@ class Countdown(BatchedEnv):
 
     state_dim, action_dim, horizon, gamma = 2, 1, 1000, 1.0
     default_dtype = torch.float64
+    lengths = LENGTHS
 
     def _initial_state(self, shape):
-        L = torch.tensor(LENGTHS, dtype=self.dtype_).expand(*shape)
+        L = torch.tensor(self.lengths, dtype=self.dtype_).expand(*shape)
         return torch.stack([torch.zeros_like(L), L], -1)
 
     def _dynamics(self, state, action):
@@ -128,9 +129,7 @@ def test_learners_see_no_idle_step_on_ship_hcgl():
 class _SlowRun(Countdown):
     """Run 0's episodes last 1 step, run 1's 6."""
 
-    def _initial_state(self, shape):
-        L = torch.tensor([[1.0] * 3, [6.0] * 3], dtype=self.dtype_).expand(*shape)
-        return torch.stack([torch.zeros_like(L), L], -1)
+    lengths = [[1, 1, 1], [6, 6, 6]]
 
 
 class _EpisodeCounter:
