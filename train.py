@@ -65,14 +65,16 @@ def build(cfg: DictConfig):
     return env, graph.compile(env=env)
 
 
-def summary(cfg, history, env_steps, wall_s) -> dict:
+def summary(cfg, history, env_steps, wall_s, cpu_s) -> dict:
+    """``summary.json``: the final epoch, the J curve, wall and CPU seconds (this process's, summed
+    over resumed segments; CPU below wall means the run shared its cores), env steps and their rate."""
     last = history[-1]
     return {
         "exp": cfg.exp, "runs": int(cfg.runs), "epochs": int(last.epoch),
         "final": {"J_mean": float(last.J.mean()), "J_std": float(last.J.std(unbiased=len(last.J) > 1)),
                   "L_mean": float(last.L.mean()), "L_std": float(last.L.std(unbiased=len(last.L) > 1))},
         "curve_J_mean": [round(float(h.J.mean()), 4) for h in history],
-        "wall_s": round(wall_s, 2), "env_steps": int(env_steps),
+        "wall_s": round(wall_s, 2), "cpu_s": round(cpu_s, 2), "env_steps": int(env_steps),
         "env_steps_per_s": round(env_steps / max(wall_s, 1e-9), 1),
     }
 
@@ -93,10 +95,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         torch.set_num_threads(cfg.threads)
         env, agent, history = state["env"], state["agent"], state["history"]
         env_steps, wall_prev = state["env_steps"], state["wall_s"]
+        cpu_prev = state.get("cpu_s", 0.0)   # checkpoints before 2026-12-17 did not record it
     else:
         torch.set_num_threads(cfg.threads)
         env, agent = build(cfg)
-        history, env_steps, wall_prev = [], 0, 0.0
+        history, env_steps, wall_prev, cpu_prev = [], 0, 0.0, 0.0
     out = RunDir(run_dir)
     if not cfg.resume:
         out.write_text("config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
@@ -110,7 +113,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                       freeze=OmegaConf.to_container(cfg.trainer.freeze) if cfg.trainer.get("freeze") else None)
     trainer.env_steps = env_steps
     logger = make_logger(cfg, run_dir)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     epochs = cfg.trainer.epochs
     start = history[-1].epoch + 1 if history else 0
     bar = None
@@ -128,9 +131,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             for k, v in stats.items():
                 logger.log_scalar(f"{blk}/{k}", float(torch.as_tensor(v).mean()), step=epoch)
         out.write_metrics(history)
-        wall = wall_prev + time.perf_counter() - t0
+        wall, cpu = wall_prev + time.perf_counter() - t0, cpu_prev + time.process_time() - c0
         out.save_checkpoint({"epoch": epoch, "history": history, "env": env, "agent": agent,
-                             "env_steps": trainer.env_steps, "wall_s": wall})
+                             "env_steps": trainer.env_steps, "wall_s": wall, "cpu_s": cpu})
         if bar is not None:
             bar.update(1)
             bar.set_postfix(J=f"{float(res.J.mean()):.2f}", L=f"{float(res.L.mean()):.1f}")
@@ -138,8 +141,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         bar.close()
     if cfg.trainer.save_transitions and trainer.last_eval_batches:
         out.save_transitions(trainer.last_eval_batches)
-    wall = wall_prev + time.perf_counter() - t0
-    s = summary(cfg, history, trainer.env_steps, wall)
+    wall, cpu = wall_prev + time.perf_counter() - t0, cpu_prev + time.process_time() - c0
+    s = summary(cfg, history, trainer.env_steps, wall, cpu)
     out.write_summary(s)
     out.plot_curves(history, title=cfg.exp)
     return s

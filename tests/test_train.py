@@ -48,7 +48,8 @@ def test_smoke_run_writes_outputs(exp, tmp_path):
     assert {"run", "epoch", "J", "L"} <= set(rows[0])
     assert sorted({(r["run"], r["epoch"]) for r in rows}) == [("0", "0"), ("0", "1"), ("1", "0"), ("1", "1")]
     summ = json.loads((tmp_path / "summary.json").read_text())
-    assert {"exp", "runs", "epochs", "final", "wall_s", "env_steps", "env_steps_per_s"} <= set(summ)
+    assert {"exp", "runs", "epochs", "final", "wall_s", "cpu_s", "env_steps", "env_steps_per_s"} <= set(summ)
+    assert summ["cpu_s"] > 0
     assert set(summ["final"]) == {"J_mean", "J_std", "L_mean", "L_std"} and summ == s
     # the saved transitions load back as a replay buffer
     from hcgl_torchrl.runtime.outputs import load_transitions
@@ -106,11 +107,15 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     p.send_signal(signal.SIGKILL)
     p.communicate()
     import torch
-    assert torch.load(part / "checkpoints/last.pt", weights_only=False)["epoch"] < 6, "run ended before the kill"
+    killed = torch.load(part / "checkpoints/last.pt", weights_only=False)
+    assert killed["epoch"] < 6, "run ended before the kill"
     p = _cli([f"resume={part}", f"hydra.run.dir={tmp_path / 'resume_log'}"], tmp_path)
     out = p.communicate(timeout=300)[0]
     assert p.returncode == 0, out
     assert (full / "metrics.csv").read_text() == (part / "metrics.csv").read_text()
+    # wall and CPU seconds add up over the killed and the resumed segment
+    summ = json.loads((part / "summary.json").read_text())
+    assert summ["wall_s"] > killed["wall_s"] > 0 and summ["cpu_s"] > killed["cpu_s"] > 0
 
 
 @pytest.mark.slow
