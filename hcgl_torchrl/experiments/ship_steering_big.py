@@ -3,11 +3,13 @@ the *first* episode of every environment.
 
 ``+exp=ship_steering_big`` (HCGL, Fig. 4.1 with the big settings; conf/agent/ship_steering_big_hcgl.yaml)
 and ``+exp=ship_steering_big_ghavamzadeh`` (Fig. 4.3; :mod:`.ghavamzadeh`) need no code of their
-own.  The trainer's evaluation averages each run's first ``eval_episodes`` episodes *to finish*;
-with many environments per run and episode lengths from ~30 to 5000 steps that favours short
-episodes.  :func:`first_episode_eval` gives the unbiased figure of the thesis's protocol (every
-episode starts uniformly over the field and runs to its end with the policy fixed): each of ``E``
-environments per run plays one episode, learning off, and J / L average those ``E`` episodes.
+own.  :func:`first_episode_eval` gives the figure of the thesis's protocol (every episode starts
+uniformly over the field and runs to its end with the policy fixed) for a saved agent, with any
+number of fresh environments: each of ``E`` environments per run plays one episode, learning off,
+and J / L average those ``E`` episodes.  It was written when the trainer's evaluation averaged
+each run's first episodes *to finish*, which favoured short ones; the trainer now averages the
+first ``eval_episodes`` in start order (:mod:`hcgl_torchrl.runtime.episodes`), which with
+``eval_episodes = E`` is the same protocol on the trainer's own environments.
 
     python -m hcgl_torchrl.experiments.ship_steering_big /tmp/runs/big_hcgl --envs 50
 """
