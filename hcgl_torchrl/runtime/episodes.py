@@ -87,18 +87,25 @@ class EpisodeTracker:
         first_open = open_keys.min(-1).values.tolist()
         return all(sum(k < f for k in keys) >= n for keys, f in zip(self.starts, first_open))
 
-    def summary(self, n: int, order: str = "start") -> tuple[torch.Tensor, torch.Tensor]:
-        """Per run mean J and mean L (``[R]`` each) over its first ``n`` episodes in ``order``:
+    def picked(self, n: int, order: str = "start") -> tuple[list[list[float]], list[list[int]]]:
+        """Each run's first ``n`` episodes in ``order`` as ``(returns, lengths)``, lists ``[R][n]``:
         ``"start"`` (the default, unbiased; all of them must have ended, see
         :meth:`first_started_done`) or ``"end"`` (the first ``n`` to end, biased to short ones)."""
         if order not in ("start", "end"):
-            raise ValueError(f"EpisodeTracker.summary: order must be 'start' or 'end', got {order!r}")
+            raise ValueError(f"EpisodeTracker: order must be 'start' or 'end', got {order!r}")
         if int(self.counts().min()) < n:
             raise RuntimeError(f"EpisodeTracker: some run has fewer than {n} completed episodes "
                                f"({self.counts().tolist()})")
         if order == "start" and not self.first_started_done(n):
             raise RuntimeError(f"EpisodeTracker: some run's first {n} started episodes have not all ended yet")
         pick = [sorted(range(len(k)), key=k.__getitem__)[:n] if order == "start" else range(n) for k in self.starts]
-        J = torch.tensor([sum(r[i] for i in p) / n for r, p in zip(self.returns, pick)], dtype=self.dtype)
-        L = torch.tensor([sum(x[i] for i in p) / n for x, p in zip(self.lengths, pick)], dtype=self.dtype)
+        return ([[r[i] for i in p] for r, p in zip(self.returns, pick)],
+                [[x[i] for i in p] for x, p in zip(self.lengths, pick)])
+
+    def summary(self, n: int, order: str = "start") -> tuple[torch.Tensor, torch.Tensor]:
+        """Per run mean J and mean L (``[R]`` each) over its first ``n`` episodes in ``order``
+        (:meth:`picked`)."""
+        rets, lens = self.picked(n, order)
+        J = torch.tensor([sum(r) / n for r in rets], dtype=self.dtype)
+        L = torch.tensor([sum(x) / n for x in lens], dtype=self.dtype)
         return J, L

@@ -139,6 +139,17 @@ class Trainer:
         J, L = tracker.summary(self.eval_episodes)
         return EpochResult(epoch, J, L, wall_s=time.perf_counter() - t0)
 
+    def evaluation_episodes(self, n: int | None = None) -> tuple[list[list[float]], list[list[int]]]:
+        """One evaluation phase (learning off) of ``n`` episodes per run (default ``eval_episodes``);
+        returns each run's episodes that :meth:`evaluate` averages, ``(returns, lengths)`` as lists
+        ``[R][n]`` in start order.  For looking at the distribution behind J and L (e.g. how many
+        episodes reach the horizon: ``python -m hcgl_torchrl.runtime.evaluate``)."""
+        n = self.eval_episodes if n is None else n
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"Trainer.evaluation_episodes: n must be a positive int, got {n!r}")
+        tracker, _, _ = self._phase(n, learn=False)
+        return tracker.picked(n)
+
     def train_epoch(self, epoch: int, keep_batches: bool = False) -> EpochResult:
         """Training episodes (learning on), then the evaluation of epoch ``epoch``."""
         t0 = time.perf_counter()

@@ -46,6 +46,8 @@ def test_summary_takes_episodes_in_start_order():
     J, L = tr.summary(2)
     assert J.tolist() == [-1.5] and L.tolist() == [2.5]
     J, L = tr.summary(3)                                                  # + env 0's step-1 episode
+    assert tr.picked(3) == ([[1.0, -4.0, 1.0]], [[1, 4, 1]])             # the episodes themselves
+    assert tr.picked(3, order="end") == ([[1.0, 1.0, 1.0]], [[1, 1, 1]])
     assert J.tolist() == pytest.approx([-2 / 3]) and L.tolist() == pytest.approx([2.0])
     with pytest.raises(ValueError, match="order"):
         tr.summary(2, order="middle")
