@@ -51,15 +51,7 @@ def evaluate_checkpoint(run_dir, epoch: int | None = None, episodes: int = 500, 
     from .trainer import Trainer
 
     run_dir = Path(run_dir)
-    if epoch is None:
-        state = RunDir.load_checkpoint(run_dir)
-    else:
-        f = run_dir / "checkpoints" / f"epoch_{epoch:04d}.pt"
-        if not f.is_file():
-            have = sorted(p.stem for p in (run_dir / "checkpoints").glob("epoch_*.pt"))
-            raise FileNotFoundError(f"evaluate: no checkpoint for epoch {epoch} in {run_dir} "
-                                    f"(it has: {', '.join(have) or 'none'})")
-        state = torch.load(f, weights_only=False)
+    state = RunDir.load_checkpoint(run_dir, epoch)
     if steps_per_batch is None:
         cfg = run_dir / "config.yaml"
         steps_per_batch = int(OmegaConf.load(cfg).trainer.steps_per_batch) if cfg.is_file() else 100

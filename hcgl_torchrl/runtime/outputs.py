@@ -109,7 +109,15 @@ class RunDir:
         _atomic_write_bytes(self.path / CHECKPOINT, data)
 
     @staticmethod
-    def load_checkpoint(run_dir) -> dict:
+    def load_checkpoint(run_dir, epoch: int | None = None) -> dict:
+        """The last checkpoint of ``run_dir`` or, with ``epoch``, that epoch's (``checkpoints/epoch_NNNN.pt``)."""
+        if epoch is not None:
+            path = Path(run_dir) / "checkpoints" / f"epoch_{epoch:04d}.pt"
+            if not path.is_file():
+                have = sorted(p.stem for p in path.parent.glob("epoch_*.pt"))
+                raise FileNotFoundError(f"no checkpoint for epoch {epoch} in {run_dir} "
+                                        f"(it has: {', '.join(have) or 'none'})")
+            return torch.load(path, weights_only=False)
         path = Path(run_dir) / CHECKPOINT
         if not path.is_file():
             raise CheckpointError(f"resume={run_dir}: no checkpoint at {path}; give the run directory of an "
