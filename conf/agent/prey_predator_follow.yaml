@@ -7,3 +7,4 @@ low:
   fit_every: 10
   horizon: 10
   max_frequency: 10
+  fourier_bounds: thesis

@@ -16,3 +16,6 @@ low:
   horizon: 10
   # Fourier basis: all frequency vectors in {0..max_frequency}^2 (121 features).
   max_frequency: 10
+  # Its normalisation: thesis (heading error and distance each to [0, 1]) or orig (the original
+  # code's: each input normalised with the other's range).
+  fourier_bounds: thesis

@@ -21,7 +21,7 @@ from ..blocks import ControlBlock, FunctionBlock, HoldBlock, RewardAccumulator
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 
 __all__ = ["N_DIRECTIONS", "GO_TO_PREY", "positions", "setpoint", "target_errors", "low_reward",
-           "prey_predator_graph", "FollowPrey", "hcgl_agent", "follow_agent", "DEFAULT_HIGH", "DEFAULT_LOW"]
+           "prey_predator_graph", "FollowPrey", "FOURIER_BOUNDS", "hcgl_agent", "follow_agent", "DEFAULT_HIGH", "DEFAULT_LOW"]
 
 N_DIRECTIONS = 8
 """Set-points around the held position (C_H's actions 0..7)."""
@@ -110,8 +110,15 @@ DEFAULT_HIGH = {
 the original's schedule (one gradient step per decision); ``conf/high/dqn.yaml`` uses 10, 4x cheaper
 in CPU per epoch (docs/prey_predator.md, "Cost")."""
 
-DEFAULT_LOW = {"sigma": 0.25, "eps": 2e-4, "fit_every": 10, "horizon": 10, "max_frequency": 10}
-"""C_L settings (thesis; *(orig)* sigma 0.1)."""
+DEFAULT_LOW = {"sigma": 0.25, "eps": 2e-4, "fit_every": 10, "horizon": 10, "max_frequency": 10,
+               "fourier_bounds": "thesis"}
+"""C_L settings (thesis; *(orig)* sigma 0.1 and ``fourier_bounds="orig"``)."""
+
+FOURIER_BOUNDS = ("thesis", "orig")
+"""C_L's Fourier-basis normalisation: ``"thesis"`` maps heading error ``[-pi, pi]`` and distance
+``[0, 10 sqrt 2]`` each to ``[0, 1]``; ``"orig"`` is what the original code did: it passed
+``(distance, heading error)`` to a basis laid out for ``(heading error, distance)``, so the heading
+error is normalised with the distance's range and the distance with the heading error's."""
 
 
 def _low_level(runs: int, seed: int, lo: dict, gamma: float):
@@ -121,7 +128,13 @@ def _low_level(runs: int, seed: int, lo: dict, gamma: float):
 
     # (heading error, distance): the distance spans the field's diagonal *(orig)*
     rho_max = math.hypot(10.0, 10.0)
-    basis = FourierBasis.generate([-math.pi, 0.0], [math.pi, rho_max], lo["max_frequency"])
+    low, high = [-math.pi, 0.0], [math.pi, rho_max]
+    if lo["fourier_bounds"] not in FOURIER_BOUNDS:
+        raise ValueError(f"prey-predator C_L: fourier_bounds must be one of {FOURIER_BOUNDS}, got "
+                         f"{lo['fourier_bounds']!r} (set agent.low.fourier_bounds)")
+    if lo["fourier_bounds"] == "orig":   # each input normalised with the other's range *(orig)*
+        low, high = low[::-1], high[::-1]
+    basis = FourierBasis.generate(low, high, lo["max_frequency"])
     policy = DiagonalGaussianPolicy(2, 2, std=lo["sigma"], n_runs=runs, features=basis,
                                     n_features=basis.n_features, seed=seed)
     learner = GPOMDP(policy, n_episodes=lo["fit_every"], step=AdaptiveStep(lo["eps"]), gamma=gamma)
@@ -137,7 +150,7 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
     with ``t`` the run's decisions; ``name`` is ignored).  ``low``: :data:`DEFAULT_LOW` overrides
     (``sigma`` initial std of both action components, ``eps`` adaptive step, ``fit_every`` induced
     episodes per update, ``horizon`` steps per induced episode, ``max_frequency`` of the Fourier
-    basis).  ``gamma``: C_L's discount (the environment's).
+    basis, ``fourier_bounds`` one of :data:`FOURIER_BOUNDS`).  ``gamma``: C_L's discount (the environment's).
     """
     from ..value import BoltzmannModule, DQNLearner, Power
 

@@ -176,5 +176,30 @@ def test_configs(high, double):
     low = g.blocks["C_L"]
     assert low.horizon == 10 and low.learner.n_episodes == 10 and low.policy.n_features == 121
     torch.testing.assert_close(low.policy.sigma, torch.full((2, 2), 0.25, dtype=torch.float64))
+    torch.testing.assert_close(low.policy.features.low, torch.tensor([-math.pi, 0.0], dtype=torch.float64))
+    orig = _cfg(["+exp=prey_predator", "agent.low.fourier_bounds=orig"])
+    basis = instantiate(orig.agent, runs=1, seed=0, _convert_="all").blocks["C_L"].policy.features
+    torch.testing.assert_close(basis.low, torch.tensor([0.0, -math.pi], dtype=torch.float64))
     fol = _cfg(["+exp=prey_predator_follow"])
     assert isinstance(instantiate(fol.agent, runs=1, seed=0, _convert_="all").blocks["C_H"].policy, FollowPrey)
+
+
+def test_fourier_bounds_thesis_and_orig_by_hand():
+    # C_L's features of e = (heading error, distance) = (pi/2, 2): the feature of frequency c is
+    # cos(pi c . x_norm). thesis: x_norm = ((pi/2 + pi) / 2pi, 2 / rho_max) = (0.75, 2 / rho_max);
+    # orig: heading error normalised with the distance's range and vice versa,
+    # x_norm = (pi/2 / rho_max, (2 + pi) / 2pi).
+    rho_max = math.hypot(10.0, 10.0)
+    e = torch.tensor([[math.pi / 2, 2.0]], dtype=torch.float64)
+    by_c = {}
+    for bounds in ("thesis", "orig"):
+        basis = hcgl_agent(1, seed=0, low={"fourier_bounds": bounds}).blocks["C_L"].policy.features
+        c = basis.frequencies.tolist()
+        by_c[bounds] = {tuple(f): v for f, v in zip(c, basis(e)[0].tolist())}
+    assert by_c["thesis"][(1, 0)] == pytest.approx(math.cos(0.75 * math.pi))
+    assert by_c["thesis"][(0, 3)] == pytest.approx(math.cos(3 * math.pi * 2 / rho_max))
+    assert by_c["orig"][(1, 0)] == pytest.approx(math.cos(math.pi * (math.pi / 2) / rho_max))
+    assert by_c["orig"][(2, 1)] == pytest.approx(math.cos(2 * math.pi * (math.pi / 2) / rho_max
+                                                          + math.pi * (2 + math.pi) / (2 * math.pi)))
+    with pytest.raises(ValueError, match="fourier_bounds"):
+        hcgl_agent(1, low={"fourier_bounds": "swapped"})
