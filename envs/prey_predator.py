@@ -48,7 +48,10 @@ recorded in REFERENCE §2):
      ``heading . d >= 0`` (the wall direction it is already drifting toward, i.e. the smaller turn
      to become parallel to the wall; ``s`` on a tie).  ``omega = 2.1666 * sign(heading x d)``
      (the cross product is never 0: a ray parallel to a segment does not hit it).  This does not
-     depend on how the segment is oriented.
+     depend on how the segment is oriented.  ``wall_turn="back"`` is the other reading (the angles
+     measured against the forward ray): the turn toward ``-d``, the larger one, back the way the
+     prey came.  The reading matters for the catch times (docs/prey_predator.md, "Where the length
+     goes").
   5. *"If following this rotation the prey is closer than 0.9 m to another obstacle, the rotation is
      inverted"*: the heading after one step of that rotation, ``theta_prey + omega dt``, is cast as
      a ray of length 0.9; if it hits any segment other than the one found in 3 (each chain link and
@@ -102,6 +105,8 @@ class PreyPredatorParams:
     prey_gain: float = 1.0 / math.pi
     collision_lookahead: float = 1.5
     invert_distance: float = 0.9
+    #: rule 4's reading (module docstring): "along" turns to slide along the wall, "back" away from it
+    wall_turn: str = "along"
     start_min_distance: float = 0.4  # (orig) start rows with distance <= this are redrawn
     start_max_retries: int = 100
     horizon: int = 500
@@ -116,6 +121,8 @@ class PreyPredatorParams:
                      "catch_radius", "prey_far", "prey_near", "collision_lookahead", "invert_distance"):
             if not getattr(self, name) > 0:
                 bad(name, "> 0")
+        if self.wall_turn not in ("along", "back"):
+            bad("wall_turn", '"along" or "back"')
         if not 0 < self.stop_fraction < 1:
             bad("stop_fraction", "in (0, 1)")
         if not self.prey_near <= self.prey_far:
@@ -245,6 +252,8 @@ class PreyPredatorEnv(BatchedEnv):
         hx, hy = c[..., 0], s[..., 0]
         wsx, wsy = sx[idx], sy[idx]
         ccw = ((hx * wsy - hy * wsx) >= 0) == ((hx * wsx + hy * wsy) >= 0)
+        if p.wall_turn == "back":
+            ccw = ~ccw
         # 5. invert if the rotated ray (ccw -> candidate 1, cw -> candidate 2) hits another segment
         other = hit[..., 1:, :] & (self._seg_ids != idx.unsqueeze(-1)).unsqueeze(-2)
         other = other.any(-1)                                  # [*B, 2]

@@ -225,6 +225,11 @@ def test_prey_avoidance_rotation_and_inversion():
     a = env.prey_action(s)
     assert a[:, 1].tolist() == pytest.approx([-W_PREY, W_PREY, W_PREY, W_PREY], abs=1e-12)
     assert a[:, 0].tolist() == pytest.approx([0.0, 0.0, 0.0, 0.0])  # all > 3 m away
+    # wall_turn="back", rule 4's other reading: the larger turn. Rows 1, 2 and 4 turn the other way;
+    # in row 3 the counter-clockwise ray (heading -0.3 + 0.21666 from (4, -4.6), length 0.9, ends at
+    # x = 4.897, y = -4.675) meets no other segment, so it is not inverted and stays ccw.
+    back = PreyPredatorEnv([4], dtype=F64, wall_turn="back").prey_action(s)
+    assert back[:, 1].tolist() == pytest.approx([W_PREY, -W_PREY, W_PREY, -W_PREY], abs=1e-12)
 
 
 def test_prey_action_batched_shape():
@@ -340,7 +345,8 @@ def test_bad_batch_size(bad):
 
 @pytest.mark.parametrize("kw, name", [({"stop_fraction": 1.0}, "stop_fraction"), ({"dt": 0.0}, "dt"),
                                       ({"horizon": 0}, "horizon"), ({"prey_near": 4.0}, "prey_near"),
-                                      ({"obstacles": ((0, 0, 1),)}, "obstacles")])
+                                      ({"obstacles": ((0, 0, 1),)}, "obstacles"),
+                                      ({"wall_turn": "away"}, "wall_turn")])
 def test_bad_params(kw, name):
     with pytest.raises(ValueError, match=name):
         PreyPredatorEnv([1], **kw)
