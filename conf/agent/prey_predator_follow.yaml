@@ -8,3 +8,4 @@ low:
   horizon: 10
   max_frequency: 10
   fourier_bounds: thesis
+  learn_std: true

@@ -19,3 +19,5 @@ low:
   # Its normalisation: thesis (heading error and distance each to [0, 1]) or orig (the original
   # code's: each input normalised with the other's range).
   fourier_bounds: thesis
+  # Learn the std (the thesis's diagonal Gaussian policy, §3.7) or keep it at sigma.
+  learn_std: true

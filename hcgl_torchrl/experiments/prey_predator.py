@@ -111,7 +111,7 @@ the original's schedule (one gradient step per decision); ``conf/high/dqn.yaml``
 in CPU per epoch (docs/prey_predator.md, "Cost")."""
 
 DEFAULT_LOW = {"sigma": 0.25, "eps": 2e-4, "fit_every": 10, "horizon": 10, "max_frequency": 10,
-               "fourier_bounds": "thesis"}
+               "fourier_bounds": "thesis", "learn_std": True}
 """C_L settings (thesis; *(orig)* sigma 0.1 and ``fourier_bounds="orig"``)."""
 
 FOURIER_BOUNDS = ("thesis", "orig")
@@ -124,7 +124,7 @@ error is normalised with the distance's range and the distance with the heading 
 def _low_level(runs: int, seed: int, lo: dict, gamma: float):
     from ..features import FourierBasis
     from ..learners import GPOMDP, AdaptiveStep
-    from ..policies import DiagonalGaussianPolicy
+    from ..policies import DiagonalGaussianPolicy, GaussianPolicy
 
     # (heading error, distance): the distance spans the field's diagonal *(orig)*
     rho_max = math.hypot(10.0, 10.0)
@@ -135,8 +135,9 @@ def _low_level(runs: int, seed: int, lo: dict, gamma: float):
     if lo["fourier_bounds"] == "orig":   # each input normalised with the other's range *(orig)*
         low, high = low[::-1], high[::-1]
     basis = FourierBasis.generate(low, high, lo["max_frequency"])
-    policy = DiagonalGaussianPolicy(2, 2, std=lo["sigma"], n_runs=runs, features=basis,
-                                    n_features=basis.n_features, seed=seed)
+    # the thesis's "diagonal Gaussian policy" learns its std (§3.7); learn_std=False keeps it fixed
+    cls = DiagonalGaussianPolicy if lo["learn_std"] else GaussianPolicy
+    policy = cls(2, 2, std=lo["sigma"], n_runs=runs, features=basis, n_features=basis.n_features, seed=seed)
     learner = GPOMDP(policy, n_episodes=lo["fit_every"], step=AdaptiveStep(lo["eps"]), gamma=gamma)
     return policy, learner
 
@@ -150,7 +151,7 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
     with ``t`` the run's decisions; ``name`` is ignored).  ``low``: :data:`DEFAULT_LOW` overrides
     (``sigma`` initial std of both action components, ``eps`` adaptive step, ``fit_every`` induced
     episodes per update, ``horizon`` steps per induced episode, ``max_frequency`` of the Fourier
-    basis, ``fourier_bounds`` one of :data:`FOURIER_BOUNDS`).  ``gamma``: C_L's discount (the environment's).
+    basis, ``fourier_bounds`` one of :data:`FOURIER_BOUNDS`, ``learn_std`` False for a fixed std).  ``gamma``: C_L's discount (the environment's).
     """
     from ..value import BoltzmannModule, DQNLearner, Power
 

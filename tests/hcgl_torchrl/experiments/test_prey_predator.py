@@ -180,6 +180,10 @@ def test_configs(high, double):
     orig = _cfg(["+exp=prey_predator", "agent.low.fourier_bounds=orig"])
     basis = instantiate(orig.agent, runs=1, seed=0, _convert_="all").blocks["C_L"].policy.features
     torch.testing.assert_close(basis.low, torch.tensor([0.0, -math.pi], dtype=torch.float64))
+    fixed = _cfg(["+exp=prey_predator", "agent.low.learn_std=false", "agent.low.sigma=0.1"])
+    pol = instantiate(fixed.agent, runs=1, seed=0, _convert_="all").blocks["C_L"].policy
+    assert [n for n, _ in pol.named_parameters()] == ["W"]          # only the mean is learned
+    torch.testing.assert_close(pol.std(), torch.full((1, 1, 2), 0.1, dtype=torch.float64))
     fol = _cfg(["+exp=prey_predator_follow"])
     assert isinstance(instantiate(fol.agent, runs=1, seed=0, _convert_="all").blocks["C_H"].policy, FollowPrey)
 
