@@ -12,7 +12,7 @@ envs_per_run: 200
 trainer:
   epochs: 50
   train_episodes: 800
-  # the thesis evaluates 50 episodes; with 200 environments the trainer's "first episodes to finish"
-  # would then keep only the shortest quarter, so every environment contributes (the unbiased
-  # first-episode-per-environment figure: python -m hcgl_torchrl.experiments.ship_steering_big RUN_DIR)
+  # the thesis evaluates 50 episodes; here every environment's first evaluation episode (the trainer
+  # averages the first eval_episodes in start order); on fresh environments of a saved agent:
+  # python -m hcgl_torchrl.runtime.evaluate RUN_DIR --fresh-envs 200
   eval_episodes: 200

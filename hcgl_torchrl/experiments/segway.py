@@ -321,6 +321,8 @@ def evaluate_run_dir(run_dir, epochs=None, envs: int = 100, per_env: int = 1, se
     environments; returns ``{epoch: {"J_mean", "J_std", "L_mean", "L_std", "J", "L"}}``."""
     from pathlib import Path
 
+    from ..runtime.evaluate import fresh_env
+
     ck = Path(run_dir) / "checkpoints"
     files = sorted(ck.glob("epoch_*.pt"))
     out = {}
@@ -329,10 +331,8 @@ def evaluate_run_dir(run_dir, epochs=None, envs: int = 100, per_env: int = 1, se
         if epochs is not None and epoch not in epochs:
             continue
         state = torch.load(f, weights_only=False)
-        agent, old = state["agent"], state["env"]
-        R = int(old.batch_size[0])
-        env = SegwayEnv([R, envs], params=old.params, dtype=old.dtype_, seed=seed + epoch)
-        J, L = evaluate_first_episodes(agent, env, per_env)
+        R = int(state["env"].batch_size[0])
+        J, L = evaluate_first_episodes(state["agent"], fresh_env(state["env"], envs, seed + epoch), per_env)
         out[epoch] = {"J_mean": float(J.mean()), "J_std": float(J.std(unbiased=R > 1)), "L_mean": float(L.mean()),
                       "L_std": float(L.std(unbiased=R > 1)), "J": [round(float(v), 2) for v in J],
                       "L": [round(float(v), 1) for v in L]}

@@ -6,14 +6,25 @@ plays episodes of length 5 - x0 with return (x0 + 1) + ... + 5, one after the ot
 [0, 3, 2]: lengths 5 / 2 / 3, returns 15 / 9 / 12.  Its first 5 episodes in start order are those
 starting at step 0 (envs 0, 1, 2), step 2 (env 1) and step 3 (env 2): lengths [5, 2, 3, 2, 3],
 returns [15, 9, 12, 9, 12].  Run 1 starts at [4, 4, 4]: every episode lasts 1 step, return 5.
+
+``--fresh-envs`` (ship big): one episode per fresh environment, J and L per run, against a
+straight-line agent whose episodes are worked out in closed form.  With the rudder at 0 and the
+turning rate starting at 0 the ship keeps its start heading ``th`` (from +y, ``x += v dt sin th``,
+``y += v dt cos th`` per sub-step of ``v dt = 0.6`` m, 3 sub-steps per control step).  It leaves the
+field at the first sub-step ``j`` where a coordinate passes 0 or 1000, so the episode lasts
+``ceil(j / 3)`` control steps and J = -100 whatever its length (``-sum_{t < L-1} 0.99^t - 100 *
+0.99^(L-1)``); if the line first crosses the gate (350, 400)-(450, 400), the episode ends at the step
+holding that sub-step with J = ``-(1 - 0.99^(L-1)) / 0.01`` (-1 per step, 0 at the gate).
 """
 import json
+import math
 
 import pytest
 import torch
 
+from envs import ShipSteeringEnv
 from hcgl_torchrl import ACTION, STATE, ControlBlock, ControlGraph
-from hcgl_torchrl.runtime.evaluate import describe_episodes, evaluate_checkpoint, main
+from hcgl_torchrl.runtime.evaluate import describe_episodes, evaluate_checkpoint, fresh_env, main, over_runs
 from hcgl_torchrl.runtime.outputs import RunDir
 
 
@@ -60,8 +71,78 @@ def test_evaluate_checkpoint_by_hand(tmp_path, tiny_env):
 def test_cli_and_bad_epoch(tmp_path, tiny_env, capsys):
     d = _run_dir(tmp_path, tiny_env)
     main([str(d), "--episodes", "3", "--horizon", "5", "--out", str(tmp_path / "dist.json")])  # the last checkpoint
-    res = json.loads((tmp_path / "dist.json").read_text())
+    out = json.loads((tmp_path / "dist.json").read_text())
+    res = out["runs"]
+    assert out["L_mean"] == pytest.approx((10 / 3 + 1) / 2) and out["J_std"] == pytest.approx(7 / 2 ** 0.5)
     assert res[0]["L"] == pytest.approx(10 / 3) and res[0]["J"] == pytest.approx(12.0)   # envs 0, 1, 2 at step 0
-    assert json.loads(capsys.readouterr().out) == res
+    assert json.loads(capsys.readouterr().out) == out
     with pytest.raises(FileNotFoundError, match="no checkpoint for epoch 7 .* epoch_0003"):
         evaluate_checkpoint(d, epoch=7)
+
+
+VDT, N_SUB, LO, HI = 0.6, 3, 0.0, 1000.0
+
+
+class ZeroRudder(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.in_dim, self.out_dim = 4, 1
+        self.register_buffer("device_tag", torch.zeros(0))  # lets the collector read the policy's device
+
+    def forward(self, x):
+        return torch.zeros(*x.shape[:-1], 1, dtype=x.dtype)
+
+
+def _hand(start):
+    """(J, L) of the straight-line episode from ``start = (x, y, th, 0)``, worked out in closed form."""
+    x0, y0, th = (float(v) for v in start[:3])
+    dx, dy = VDT * math.sin(th), VDT * math.cos(th)
+
+    def first_past(p0, d):  # first sub-step j >= 1 with p0 + j d outside [LO, HI]
+        if d > 0:
+            return math.floor((HI - p0) / d) + 1
+        if d < 0:
+            return math.floor((p0 - LO) / -d) + 1
+        return math.inf
+
+    j_out = min(first_past(x0, dx), first_past(y0, dy))
+    j_gate = math.inf
+    if dy != 0:
+        s = (400.0 - y0) / dy               # sub-steps (fractional) to the gate's line
+        if s > 0 and 350.0 <= x0 + s * dx <= 450.0:
+            j_gate = math.ceil(s)            # the motion j-1 -> j crosses it
+    L_out, L_gate = math.ceil(j_out / N_SUB), math.ceil(j_gate / N_SUB) if j_gate < math.inf else math.inf
+    if L_gate < L_out:                       # leaving the field takes precedence within one step
+        return -(1 - 0.99 ** (L_gate - 1)) / 0.01, L_gate
+    return -100.0, L_out
+
+
+def test_fresh_envs_first_episodes_against_straight_lines(tmp_path):
+    R, E, seed = 2, 6, 13        # seed 13: 3 of the 12 lines cross the gate
+    env = ShipSteeringEnv([R, 3], preset="big", seed=0, dtype=torch.float64)
+    g = ControlGraph()
+    g.add("C", ControlBlock(ZeroRudder()))
+    g.data(STATE, "C").data("C", ACTION)
+    RunDir(tmp_path).save_checkpoint({"epoch": 4, "agent": g.compile(env=env), "env": env, "history": [],
+                                      "env_steps": 0, "wall_s": 0.0})
+    # the start states the fresh environment will draw (same constructor, same seed)
+    starts = ShipSteeringEnv([R, E], preset="big", seed=seed, dtype=torch.float64).reset()["observation"]
+    hand = [[_hand(starts[r, e]) for e in range(E)] for r in range(R)]
+    assert sum(h[0] > -100 for row in hand for h in row) == 3           # both kinds of episode end
+    assert any(h[1] < 100 for row in hand for h in row) and any(h[1] > 300 for row in hand for h in row)
+
+    res = evaluate_checkpoint(tmp_path, fresh_envs=E, seed=seed, steps_per_batch=100)
+
+    assert [r["epoch"] for r in res] == [4, 4] and [r["episodes"] for r in res] == [E, E]
+    for r in range(R):
+        assert res[r]["J"] == pytest.approx(sum(h[0] for h in hand[r]) / E, abs=1e-9)
+        assert res[r]["L"] == pytest.approx(sum(h[1] for h in hand[r]) / E, abs=1e-12)
+    s = over_runs(res)
+    assert s["J_mean"] == pytest.approx((res[0]["J"] + res[1]["J"]) / 2)
+    assert s["L_std"] == pytest.approx(abs(res[0]["L"] - res[1]["L"]) / 2 ** 0.5)
+
+
+@pytest.mark.parametrize("envs", [0, -3, 2.5, True])
+def test_fresh_env_bad_envs(envs):
+    with pytest.raises(ValueError, match="envs must be a positive int"):
+        fresh_env(ShipSteeringEnv([2, 3], preset="big"), envs, seed=0)
