@@ -3,7 +3,7 @@
     python docs/figures/prey_low_std_eval.py RUN_DIR --epoch 50 --std 0.25 [--episodes 500]
 
 Loads the checkpoint, sets every entry of C_L's learned ``sigma`` to ``--std`` (``keep``: leave it),
-and runs the evaluation of :func:`hcgl_torchrl.runtime.evaluate.evaluate_checkpoint` on the
+and runs the evaluation of :func:`hcgl_torchrl.runtime.evaluate.evaluate_state` on the
 checkpoint's environment (the same draws as ``python -m hcgl_torchrl.runtime.evaluate RUN_DIR
 --epoch K``, up to the changed std).  Prints per run J, L and the share of episodes at the horizon.
 Used by docs/prey_predator.md, "Why the predator does not finish".
@@ -15,9 +15,8 @@ import json
 
 import torch
 
-from hcgl_torchrl.runtime.evaluate import describe_episodes
+from hcgl_torchrl.runtime.evaluate import evaluate_state
 from hcgl_torchrl.runtime.outputs import RunDir
-from hcgl_torchrl.runtime.trainer import Trainer
 
 
 def main(argv=None) -> None:
@@ -34,12 +33,8 @@ def main(argv=None) -> None:
     if a.std != "keep":
         with torch.no_grad():
             policy.sigma.fill_(float(a.std))
-    trainer = Trainer(state["env"], state["agent"], train_episodes=0, eval_episodes=a.episodes,
-                      steps_per_batch=a.steps_per_batch)
-    rets, lens = trainer.evaluation_episodes()
-    horizon = state["env"].params.horizon
-    print(json.dumps({"std": a.std, "sigma_used": policy.sigma.tolist(),
-                      "runs": [describe_episodes(rets[r], lens[r], horizon) for r in range(len(rets))]}))
+    runs = evaluate_state(state, a.episodes, steps_per_batch=a.steps_per_batch)
+    print(json.dumps({"std": a.std, "sigma_used": policy.sigma.tolist(), "runs": runs}))
 
 
 if __name__ == "__main__":

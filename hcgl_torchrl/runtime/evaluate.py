@@ -29,7 +29,7 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["describe_episodes", "evaluate_checkpoint", "fresh_env", "over_runs"]
+__all__ = ["describe_episodes", "evaluate_checkpoint", "evaluate_state", "fresh_env", "over_runs"]
 
 
 def describe_episodes(returns: list[float], lengths: list[int], horizon: int | None) -> dict:
@@ -65,21 +65,28 @@ def fresh_env(env, envs: int, seed: int):
 def evaluate_checkpoint(run_dir, epoch: int | None = None, episodes: int | None = None, horizon: int | None = None,
                         steps_per_batch: int | None = None, fresh_envs: int | None = None,
                         seed: int = 12345) -> list[dict]:
-    """:func:`describe_episodes` of each run's evaluation episodes from ``run_dir``'s checkpoint of
-    ``epoch`` (``None``: the last): on the checkpoint's environment, or with ``fresh_envs`` on
-    :func:`fresh_env` ``(env, fresh_envs, seed)``.  ``episodes`` per run defaults to 500, or to
-    ``fresh_envs`` (the first episode of every environment).  ``steps_per_batch`` defaults to the
-    run's ``config.yaml``."""
+    """:func:`evaluate_state` of ``run_dir``'s checkpoint of ``epoch`` (``None``: the last);
+    ``steps_per_batch`` defaults to the run's ``config.yaml``."""
     from omegaconf import OmegaConf
 
     from .outputs import RunDir
-    from .trainer import Trainer
 
     run_dir = Path(run_dir)
     state = RunDir.load_checkpoint(run_dir, epoch)
     if steps_per_batch is None:
         cfg = run_dir / "config.yaml"
         steps_per_batch = int(OmegaConf.load(cfg).trainer.steps_per_batch) if cfg.is_file() else 100
+    return evaluate_state(state, episodes, horizon, steps_per_batch, fresh_envs, seed)
+
+
+def evaluate_state(state: dict, episodes: int | None = None, horizon: int | None = None, steps_per_batch: int = 100,
+                   fresh_envs: int | None = None, seed: int = 12345) -> list[dict]:
+    """:func:`describe_episodes` of each run's evaluation episodes of a checkpoint's ``state``
+    (its ``"agent"``, ``"env"`` and ``"epoch"``): on the checkpoint's environment, or with
+    ``fresh_envs`` on :func:`fresh_env` ``(env, fresh_envs, seed)``.  ``episodes`` per run defaults
+    to 500, or to ``fresh_envs`` (the first episode of every environment)."""
+    from .trainer import Trainer
+
     env = state["env"] if fresh_envs is None else fresh_env(state["env"], fresh_envs, seed)
     if episodes is None:
         episodes = 500 if fresh_envs is None else fresh_envs
