@@ -50,8 +50,8 @@ recorded in REFERENCE §2):
      (the cross product is never 0: a ray parallel to a segment does not hit it).  This does not
      depend on how the segment is oriented.  ``wall_turn="back"`` is the other reading (the angles
      measured against the forward ray): the turn toward ``-d``, the larger one, back the way the
-     prey came.  The reading matters for the catch times (docs/prey_predator.md, "Where the length
-     goes").
+     prey came.  The reading matters for the catch times (docs/prey_predator.md, "Why the
+     predator does not finish").
   5. *"If following this rotation the prey is closer than 0.9 m to another obstacle, the rotation is
      inverted"*: the heading after one step of that rotation, ``theta_prey + omega dt``, is cast as
      a ray of length 0.9; if it hits any segment other than the one found in 3 (each chain link and

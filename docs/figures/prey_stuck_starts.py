@@ -62,7 +62,8 @@ def main(argv=None) -> None:
     prey, pred = region(s[:, 3], s[:, 4]), region(s[:, 0], s[:, 1])
     blind = ~env.line_of_sight(s)
     dist = env.distance(s)
-    print("episodes        n     prey in pocket  prey in U  predator in pocket  predator in U  no line of sight  start distance")
+    print("episodes        n     prey in pocket  prey in U  predator in pocket  predator in U  "
+          "no line of sight  start distance")
     for name, m in (("all", torch.ones_like(trunc)), ("at the horizon", trunc)):
         share = lambda c: 100 * float((c & m).sum()) / max(int(m.sum()), 1)  # noqa: E731
         print(f"{name:14s}  {int(m.sum()):5d}  {share(prey['pocket']):13.1f}%  {share(prey['U']):8.1f}%  "

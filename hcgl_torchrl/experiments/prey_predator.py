@@ -21,7 +21,8 @@ from ..blocks import ControlBlock, FunctionBlock, HoldBlock, RewardAccumulator
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 
 __all__ = ["N_DIRECTIONS", "GO_TO_PREY", "positions", "setpoint", "target_errors", "low_reward",
-           "prey_predator_graph", "FollowPrey", "FOURIER_BOUNDS", "hcgl_agent", "follow_agent", "DEFAULT_HIGH", "DEFAULT_LOW"]
+           "prey_predator_graph", "FollowPrey", "FOURIER_BOUNDS", "hcgl_agent", "follow_agent",
+           "DEFAULT_HIGH", "DEFAULT_LOW"]
 
 N_DIRECTIONS = 8
 """Set-points around the held position (C_H's actions 0..7)."""
@@ -151,7 +152,8 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
     with ``t`` the run's decisions; ``name`` is ignored).  ``low``: :data:`DEFAULT_LOW` overrides
     (``sigma`` initial std of both action components, ``eps`` adaptive step, ``fit_every`` induced
     episodes per update, ``horizon`` steps per induced episode, ``max_frequency`` of the Fourier
-    basis, ``fourier_bounds`` one of :data:`FOURIER_BOUNDS`, ``learn_std`` False for a fixed std).  ``gamma``: C_L's discount (the environment's).
+    basis, ``fourier_bounds`` one of :data:`FOURIER_BOUNDS`, ``learn_std`` False for a fixed std).
+    ``gamma``: C_L's discount (the environment's).
     """
     from ..value import BoltzmannModule, DQNLearner, Power
 
