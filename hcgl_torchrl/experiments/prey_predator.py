@@ -136,6 +136,9 @@ def _low_level(runs: int, seed: int, lo: dict, gamma: float):
     if lo["fourier_bounds"] == "orig":   # each input normalised with the other's range *(orig)*
         low, high = low[::-1], high[::-1]
     basis = FourierBasis.generate(low, high, lo["max_frequency"])
+    if not isinstance(lo["learn_std"], bool):
+        raise ValueError(f"prey-predator C_L: learn_std must be true or false, got {lo['learn_std']!r} "
+                         f"(set agent.low.learn_std)")
     # the thesis's "diagonal Gaussian policy" learns its std (§3.7); learn_std=False keeps it fixed
     cls = DiagonalGaussianPolicy if lo["learn_std"] else GaussianPolicy
     policy = cls(2, 2, std=lo["sigma"], n_runs=runs, features=basis, n_features=basis.n_features, seed=seed)

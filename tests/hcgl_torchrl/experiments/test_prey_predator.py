@@ -207,3 +207,5 @@ def test_fourier_bounds_thesis_and_orig_by_hand():
                                                           + math.pi * (2 + math.pi) / (2 * math.pi)))
     with pytest.raises(ValueError, match="fourier_bounds"):
         hcgl_agent(1, low={"fourier_bounds": "swapped"})
+    with pytest.raises(ValueError, match="learn_std"):
+        hcgl_agent(1, low={"learn_std": "no"})
