@@ -72,13 +72,22 @@ class EpisodeBuffer:
         self.clear()
 
     def clear(self) -> None:
-        self._tr: dict | None = None
+        self._tr: dict | None = None        # buffered transitions, consolidated
+        self._tr_new: list[dict] = []       # arrived since: concatenated only when a batch or a drop needs them
         self._ep: dict | None = None
+
+    def _transitions(self) -> dict | None:
+        """Every buffered transition in arrival order (one concatenation of what arrived since the last)."""
+        if self._tr_new:
+            parts = ([self._tr] if self._tr is not None else []) + self._tr_new
+            self._tr = parts[0] if len(parts) == 1 else {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+            self._tr_new = []
+        return self._tr
 
     def drop_incomplete(self) -> None:
         """Forget transitions of episodes that have not completed (their data stopped: the graph's
         induced extractors were reset, e.g. between training and evaluation); complete episodes stay."""
-        if self._tr is None:
+        if self._transitions() is None:
             return
         if self._ep is None:
             self._tr = None
@@ -88,7 +97,7 @@ class EpisodeBuffer:
 
     @property
     def n_transitions(self) -> int:
-        return 0 if self._tr is None else int(self._tr["code"].shape[0])
+        return sum(int(p["code"].shape[0]) for p in ([self._tr] if self._tr is not None else []) + self._tr_new)
 
     def counts(self) -> torch.Tensor:
         """Buffered complete episodes per run ``[R]``."""
@@ -120,7 +129,7 @@ class EpisodeBuffer:
                    "step": tr["step"].long(), "reward": tr["reward"].reshape(-1).double(),
                    "n_steps": tr["n_steps"].reshape(-1).long()}
             new.update({f"f:{k}": v for k, v in fields.items()})
-            self._tr = self._cat(self._tr, new)
+            self._tr_new.append(new)   # not concatenated here: that would copy the whole buffer per add
         if len(ep):
             new = {"code": self._code(ep["batch_index"], ep["episode"]), "run": ep["run"].long(),
                    "length": ep["length"].long()}
@@ -141,7 +150,8 @@ class EpisodeBuffer:
             return []
         ep, R, n = self._ep, self.n_runs, self.n
         P = ep["code"].shape[0]
-        tr_code = self._tr["code"] if self._tr is not None else torch.zeros(0, dtype=torch.long)
+        codes = [p["code"] for p in ([self._tr] if self._tr is not None else []) + self._tr_new]
+        tr_code = torch.cat(codes) if codes else torch.zeros(0, dtype=torch.long)
         sorted_tr = torch.sort(tr_code).values
         count = (torch.searchsorted(sorted_tr, ep["code"], right=True)
                  - torch.searchsorted(sorted_tr, ep["code"]))
@@ -166,6 +176,8 @@ class EpisodeBuffer:
         tr_sel = match & selected[tr_ep]
         tr_drop = match & drop[tr_ep]
         batches = []
+        if k or bool(tr_drop.any()):
+            self._transitions()   # the fields are needed: concatenate what arrived
         if k:
             # the selected transitions once, grouped by batch (a stable sort keeps their order)
             idx = tr_sel.nonzero()[:, 0]
@@ -180,8 +192,9 @@ class EpisodeBuffer:
                 batches.append(self._dense({k_: v[a:b] for k_, v in sel.items()}, r_of[a:b], full > j))
         keep_ep = ~(selected | drop)
         self._ep = {k_: v[keep_ep] for k_, v in ep.items()} if bool(keep_ep.any()) else None
-        if self._tr is not None:
-            keep_tr = ~(tr_sel | tr_drop)
+        gone = tr_sel | tr_drop
+        if bool(gone.any()):   # then everything was concatenated above
+            keep_tr = ~gone
             self._tr = {k_: v[keep_tr] for k_, v in self._tr.items()} if bool(keep_tr.any()) else None
         return batches
 

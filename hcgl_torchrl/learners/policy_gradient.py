@@ -88,12 +88,26 @@ class GPOMDP(PolicyGradient):
     episodes that reach decision ``j``.
     """
 
+    #: doubles per component chunk of the estimate (~4 MB): the components are independent, and a
+    #: chunk that stays in cache is ~4x faster than one pass over ``[R, n, T, P]`` (``bench.learners``)
+    chunk_elements = 1 << 19
+
     def estimate(self, batch):
+        # c_j = sum_{t<=j} psi_t is zero past an episode's end (the mask is a prefix of the T steps), so
+        # sum_j c_j (d_j r_j - b_j) m_j = sum_j c_j d_j r_j - sum_j b_j c_j, and each component k
+        # needs only its own column: computed in chunks of components
         m = batch.mask.unsqueeze(-1).to(batch.reward.dtype)  # [R, n, T, 1]
-        c = torch.cumsum(self._scores(batch), 2) * m         # [R, n, T, P]
         dr = (batch.discount * batch.reward).unsqueeze(-1)   # [R, n, T, 1]
-        b = _ratio((c * c * dr).sum(1), (c * c).sum(1))      # [R, T, P]
-        return (c * (dr - b.unsqueeze(1)) * m).sum(2).mean(1)
+        psi = batch.fields["score"]                          # [R, n, T, P]
+        R, n, T, P = psi.shape
+        step = max(1, self.chunk_elements // max(1, R * n * T))
+        out = []
+        for a in range(0, P, step):
+            c = torch.cumsum(psi[..., a:a + step] * m, 2).mul_(m)       # [R, n, T, p]
+            cc = c * c
+            b = _ratio((cc * dr).sum(1), cc.sum(1))                      # [R, T, p]
+            out.append(((c * dr).sum((1, 2)) - (b * c.sum(1)).sum(1)) / n)
+        return torch.cat(out, -1) if out else psi.new_zeros(R, 0)
 
 
 class ENAC(PolicyGradient):

@@ -23,7 +23,7 @@ from typing import Callable, Sequence
 import torch
 from torch import nn
 
-__all__ = ["ParametricPolicy", "StochasticPolicy", "FlatParameters", "as_runs", "flat_layout"]
+__all__ = ["ParametricPolicy", "StochasticPolicy", "FlatParameters", "as_runs", "flat_layout", "per_run_linear"]
 
 
 def as_runs(value, n_runs: int, shape: Sequence[int], dtype, name: str) -> torch.Tensor:
@@ -37,6 +37,26 @@ def as_runs(value, n_runs: int, shape: Sequence[int], dtype, name: str) -> torch
     except RuntimeError:
         raise ValueError(f"{name} must be a scalar, of shape {list(shape)} or of shape "
                          f"{[n_runs, *shape]} (runs first); got {list(t.shape)}") from None
+
+
+#: ``per_run_linear`` multiplies by every run's weights in one GEMM up to this many output columns
+#: (runs x outputs), and gathers each row's weights above it (measured on CPU, 1 thread: the GEMM is 9x
+#: faster at 5 runs x 1 output x 750 features x 50k rows, 2.7x at 1 x 2 x 45, 6x slower at 100 x 2 x 20)
+PER_RUN_GEMM_MAX_COLUMNS = 16
+
+
+def per_run_linear(phi: torch.Tensor, W: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
+    """``out[n] = phi[n] @ W[r[n]]``: ``phi [N, F]``, ``W [R, F, k]``, ``r [N]`` -> ``[N, k]``.
+
+    With few runs, ``phi @ [W_1 .. W_R]`` (one GEMM) and a pick of the row's run is much cheaper than
+    gathering an ``[N, F, k]`` copy of the weights; with many runs the gather is."""
+    R, F, k = W.shape
+    if R * k <= PER_RUN_GEMM_MAX_COLUMNS:
+        if R == 1:
+            return phi @ W[0]
+        out = (phi @ W.permute(1, 0, 2).reshape(F, R * k)).view(-1, R, k)
+        return out[torch.arange(out.shape[0], device=out.device), r]
+    return torch.einsum("nf,nfk->nk", phi, W[r])
 
 
 def flat_layout(x: torch.Tensor, runs: torch.Tensor | None, n_runs: int, owner: str):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import torch
 
-from .base import ParametricPolicy, as_runs
+from .base import ParametricPolicy, as_runs, per_run_linear
 
 __all__ = ["LinearPolicy", "ProportionalPolicy"]
 
@@ -27,7 +27,7 @@ class LinearPolicy(ParametricPolicy):
 
     def forward(self, x, runs=None):
         xf, r, unflat = self._flat(x, runs)
-        u = torch.einsum("nf,nfk->nk", self.phi(xf), self.W[r])
+        u = per_run_linear(self.phi(xf), self.W, r)
         return unflat(u).to(torch.as_tensor(x).dtype)
 
     def act_with(self, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:

@@ -26,7 +26,7 @@ from typing import Callable
 
 import torch
 
-from .base import StochasticPolicy, as_runs
+from .base import StochasticPolicy, as_runs, per_run_linear
 
 __all__ = ["GaussianPolicy", "DiagonalGaussianPolicy", "StateStdGaussianPolicy", "LogStdGaussianPolicy",
            "CholeskyGaussianPolicy", "ConstantGaussianPolicy", "constant_feature"]
@@ -58,7 +58,7 @@ class _LinearGaussian(StochasticPolicy):
 
     def _moments(self, xf, r):
         phi = self.phi(xf)
-        return phi, torch.einsum("nf,nfk->nk", phi, self.W[r]), self._scale(xf, r)
+        return phi, per_run_linear(phi, self.W, r), self._scale(xf, r)
 
     def _mean(self, xf, r):
         return self._moments(xf, r)[1]
@@ -82,8 +82,12 @@ class _LinearGaussian(StochasticPolicy):
         phi, mu, s = self._moments(xf, r)
         z = a - mu
         sz = z / (s * s) if self.diag else torch.cholesky_solve(z.unsqueeze(-1), s).squeeze(-1)
-        g_w = (phi.unsqueeze(-1) * sz.unsqueeze(-2)).reshape(z.shape[0], -1)
-        return torch.cat([g_w, self._grad_scale(xf, r, z, s)], -1)
+        g_s = self._grad_scale(xf, r, z, s)
+        N, F, k = z.shape[0], phi.shape[-1], z.shape[-1]
+        out = z.new_empty(N, F * k + g_s.shape[-1])   # written in place: a cat would copy [N, F k] again
+        torch.mul(phi.unsqueeze(-1), sz.unsqueeze(-2), out=out[:, :F * k].view(N, F, k))
+        out[:, F * k:] = g_s
+        return out
 
     def std(self, x=None, runs=None) -> torch.Tensor:
         """Per-dimension standard deviations ``sqrt(diag Sigma)`` (at ``x`` for state-dependent ones)."""
@@ -179,7 +183,7 @@ class StateStdGaussianPolicy(_LinearGaussian):
         return self.std_features(xf).to(self.dtype)
 
     def _scale(self, xf, r):
-        return torch.einsum("nf,nfk->nk", self._psi(xf), self.V[r])
+        return per_run_linear(self._psi(xf), self.V, r)
 
     def _grad_scale(self, xf, r, z, s):
         d = -1.0 / s + z * z / s ** 3

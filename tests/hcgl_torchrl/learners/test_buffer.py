@@ -74,3 +74,22 @@ def test_pop_all_equals_popping_one_by_one_and_keeps_the_rest():
     assert a.counts().tolist() == b.counts().tolist() == [1, 1]
     assert a.n_transitions == b.n_transitions == 3
     assert a.pop_all(limit=1) == [] and a.n_transitions == 3
+
+
+def test_transitions_arriving_in_pieces_give_the_same_batches():
+    """Transitions in three adds (pops in between find nothing and keep everything), the completions with
+    the last: the batches of the hand layout above."""
+    d = _data()
+    tr, ep = d.transitions, d.episodes
+    b = EpisodeBuffer(n_runs=2, n_episodes=2, gamma=1.0)
+    cuts = [0, 4, 9, len(tr)]
+    for i, (a, z) in enumerate(zip(cuts[:-1], cuts[1:])):
+        last = i == len(cuts) - 2
+        piece = InducedData("C", tr[a:z], ep if last else ep[:0])
+        b.add(piece, {"r": piece.transitions["reward"]})
+        if not last:
+            assert b.pop_all() == [] and b.n_transitions == z
+    batches = b.pop_all()
+    assert [x.returns.tolist() for x in batches] == [[[1.0, 5.0], [30.0, 30.0]], [[4.0, 18.0], [0.0, 0.0]]]
+    assert batches[1].fields["r"][0, 1, :, 0].tolist() == [5.0, 6.0, 7.0]
+    assert b.counts().tolist() == [1, 1] and b.n_transitions == 3

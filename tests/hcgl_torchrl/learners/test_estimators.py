@@ -65,3 +65,31 @@ def test_pgpe_gradient_is_unbiased(lqr):
     truth, path_se = path.mean(0), path.std(0) / path.shape[0] ** 0.5
     _check(est[:, :4], truth[:4], extra_se=path_se[:4])
     _check(est[:, 4:], truth[4:], max_rel_se=0.15, extra_se=path_se[4:])
+
+
+def test_gpomdp_chunks_equal_the_formula_written_out():
+    """GPOMDP.estimate works in chunks of components; on a small random batch with chunks of 2 of 5
+    components (the last one short), it equals the docstring's formula evaluated term by term."""
+    g = torch.Generator().manual_seed(3)
+    R, n, T, P = 2, 3, 4, 5
+    length = torch.tensor([[4, 2, 1], [3, 4, 2]])
+    mask = torch.arange(T).expand(R, n, T) < length.unsqueeze(-1)
+    psi = torch.randn(R, n, T, P, generator=g, dtype=torch.float64) * mask.unsqueeze(-1)
+    reward = torch.randn(R, n, T, generator=g, dtype=torch.float64) * mask
+    discount = torch.where(mask, 0.9 ** torch.arange(T, dtype=torch.float64), torch.zeros((), dtype=torch.float64))
+    from hcgl_torchrl.learners.buffer import EpisodeBatch
+    batch = EpisodeBatch(ready=torch.ones(R, dtype=torch.bool), reward=reward, discount=discount, mask=mask,
+                         length=length, fields={"score": psi})
+    expected = torch.zeros(R, P, dtype=torch.float64)
+    for r in range(R):
+        for k in range(P):
+            for j in range(T):
+                eps = [i for i in range(n) if length[r, i] > j]           # episodes that reach decision j
+                c = {i: float(psi[r, i, :j + 1, k].sum()) for i in eps}
+                dr = {i: float(discount[r, i, j] * reward[r, i, j]) for i in eps}
+                den = sum(c[i] ** 2 for i in eps)
+                b = sum(c[i] ** 2 * dr[i] for i in eps) / den if den > 0 else 0.0
+                expected[r, k] += sum(c[i] * (dr[i] - b) for i in eps) / n
+    learner = GPOMDP.__new__(GPOMDP)
+    learner.chunk_elements = 2 * R * n * T
+    assert torch.allclose(learner.estimate(batch), expected, rtol=1e-12, atol=1e-12)
