@@ -100,7 +100,7 @@ class GPOMDP(PolicyGradient):
         dr = (batch.discount * batch.reward).unsqueeze(-1)   # [R, n, T, 1]
         psi = batch.fields["score"]                          # [R, n, T, P]
         R, n, T, P = psi.shape
-        step = max(1, self.chunk_elements // max(1, R * n * T))
+        step = max(8, self.chunk_elements // max(1, R * n * T))   # narrower slices are strided and slow
         out = []
         for a in range(0, P, step):
             c = torch.cumsum(psi[..., a:a + step] * m, 2).mul_(m)       # [R, n, T, p]

@@ -68,10 +68,10 @@ def test_pgpe_gradient_is_unbiased(lqr):
 
 
 def test_gpomdp_chunks_equal_the_formula_written_out():
-    """GPOMDP.estimate works in chunks of components; on a small random batch with chunks of 2 of 5
+    """GPOMDP.estimate works in chunks of components; on a small random batch with chunks of 8 of 13
     components (the last one short), it equals the docstring's formula evaluated term by term."""
     g = torch.Generator().manual_seed(3)
-    R, n, T, P = 2, 3, 4, 5
+    R, n, T, P = 2, 3, 4, 13
     length = torch.tensor([[4, 2, 1], [3, 4, 2]])
     mask = torch.arange(T).expand(R, n, T) < length.unsqueeze(-1)
     psi = torch.randn(R, n, T, P, generator=g, dtype=torch.float64) * mask.unsqueeze(-1)
@@ -91,5 +91,5 @@ def test_gpomdp_chunks_equal_the_formula_written_out():
                 b = sum(c[i] ** 2 * dr[i] for i in eps) / den if den > 0 else 0.0
                 expected[r, k] += sum(c[i] * (dr[i] - b) for i in eps) / n
     learner = GPOMDP.__new__(GPOMDP)
-    learner.chunk_elements = 2 * R * n * T
+    learner.chunk_elements = 8 * R * n * T
     assert torch.allclose(learner.estimate(batch), expected, rtol=1e-12, atol=1e-12)
