@@ -16,6 +16,7 @@ import time
 
 import torch
 
+from bench.timing import best_of
 from envs.lqr import LQREnv
 from irl.experiments.common import rollout
 from irl.experiments.lqr import expert_gains
@@ -49,15 +50,6 @@ def pipeline(demos, dim: int, phase1: str = "mle", constraint: str = "none"):
     Phi = feature_returns(d, feats, 0.9)[0]
     M, H = some_irl_terms(theta, Phi, mean, cov, hessian=constraint != "none")
     return solve_some_irl(M, H, Phi, constraint)
-
-
-def best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main(argv=None) -> dict:

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import torch
 
+from bench.timing import best_of
 from hcgl_torchrl.learners import GPOMDP
 from hcgl_torchrl.learners.buffer import EpisodeBatch
 from hcgl_torchrl.learners.policy_gradient import _ratio
@@ -33,15 +33,6 @@ def one_pass_estimate(batch: EpisodeBatch) -> torch.Tensor:
     dr = (batch.discount * batch.reward).unsqueeze(-1)
     b = _ratio((c * c * dr).sum(1), (c * c).sum(1))
     return (c * (dr - b.unsqueeze(1)) * m).sum(2).mean(1)
-
-
-def best_of(f, reps: int) -> float:
-    times = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def random_batch(R, n, T, P, seed=0) -> EpisodeBatch:

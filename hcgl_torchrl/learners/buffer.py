@@ -76,10 +76,13 @@ class EpisodeBuffer:
         self._tr_new: list[dict] = []       # arrived since: concatenated only when a batch or a drop needs them
         self._ep: dict | None = None
 
+    def _parts(self) -> list[dict]:
+        return ([self._tr] if self._tr is not None else []) + self._tr_new
+
     def _transitions(self) -> dict | None:
         """Every buffered transition in arrival order (one concatenation of what arrived since the last)."""
         if self._tr_new:
-            parts = ([self._tr] if self._tr is not None else []) + self._tr_new
+            parts = self._parts()
             self._tr = parts[0] if len(parts) == 1 else {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
             self._tr_new = []
         return self._tr
@@ -97,7 +100,7 @@ class EpisodeBuffer:
 
     @property
     def n_transitions(self) -> int:
-        return sum(int(p["code"].shape[0]) for p in ([self._tr] if self._tr is not None else []) + self._tr_new)
+        return sum(int(p["code"].shape[0]) for p in self._parts())
 
     def counts(self) -> torch.Tensor:
         """Buffered complete episodes per run ``[R]``."""
@@ -150,7 +153,7 @@ class EpisodeBuffer:
             return []
         ep, R, n = self._ep, self.n_runs, self.n
         P = ep["code"].shape[0]
-        codes = [p["code"] for p in ([self._tr] if self._tr is not None else []) + self._tr_new]
+        codes = [p["code"] for p in self._parts()]
         tr_code = torch.cat(codes) if codes else torch.zeros(0, dtype=torch.long)
         sorted_tr = torch.sort(tr_code).values
         count = (torch.searchsorted(sorted_tr, ep["code"], right=True)
@@ -175,9 +178,10 @@ class EpisodeBuffer:
         tr_ep = ep_order[pos]
         tr_sel = match & selected[tr_ep]
         tr_drop = match & drop[tr_ep]
-        batches = []
-        if k or bool(tr_drop.any()):
+        gone = tr_sel | tr_drop
+        if k or bool(gone.any()):
             self._transitions()   # the fields are needed: concatenate what arrived
+        batches = []
         if k:
             # the selected transitions once, grouped by batch (a stable sort keeps their order)
             idx = tr_sel.nonzero()[:, 0]
@@ -192,8 +196,7 @@ class EpisodeBuffer:
                 batches.append(self._dense({k_: v[a:b] for k_, v in sel.items()}, r_of[a:b], full > j))
         keep_ep = ~(selected | drop)
         self._ep = {k_: v[keep_ep] for k_, v in ep.items()} if bool(keep_ep.any()) else None
-        gone = tr_sel | tr_drop
-        if bool(gone.any()):   # then everything was concatenated above
+        if bool(gone.any()):
             keep_tr = ~gone
             self._tr = {k_: v[keep_tr] for k_, v in self._tr.items()} if bool(keep_tr.any()) else None
         return batches

@@ -88,8 +88,9 @@ class GPOMDP(PolicyGradient):
     episodes that reach decision ``j``.
     """
 
-    #: doubles per component chunk of the estimate (~4 MB): the components are independent, and a
-    #: chunk that stays in cache is ~4x faster than one pass over ``[R, n, T, P]`` (``bench.learners``)
+    #: doubles per component chunk of the estimate (~4 MB): the components are independent, and
+    #: chunks that stay in cache are ~6x faster than one pass over a large ``[R, n, T, P]``
+    #: (``python -m bench.policy_gradient``)
     chunk_elements = 1 << 19
 
     def estimate(self, batch):
