@@ -4,7 +4,8 @@
 
 writes docs/figures/ship_big_{J,L}.png: the mean over runs per epoch (band: +- one std over runs) of
 every labelled run directory (the overlay of thesis Fig. 4.4), and the original code's learning curve
-of REFERENCE §3 (J at epochs 0/1/5/10/20/49) and final L as markers.
+of REFERENCE §3 (J at epochs 0/1/5/10/20/49) and final L as markers, once per method: beside the first
+label whose first word is ``HCGL`` or ``Ghavamzadeh`` (``"HCGL, E=50"=RUN_DIR`` works).
 """
 from __future__ import annotations
 
@@ -27,17 +28,21 @@ ORIGINAL_FINAL_L = {"HCGL": 244, "Ghavamzadeh": 163}
 def main(args: list[str]) -> None:
     if not args or any("=" not in a for a in args):
         raise SystemExit("usage: ship_big_plot.py LABEL=RUN_DIR [LABEL=RUN_DIR ...]")
-    data = {a.split("=", 1)[0]: load(a.split("=", 1)[1]) for a in args}
+    data = {a.rsplit("=", 1)[0]: load(a.rsplit("=", 1)[1]) for a in args}   # a label may hold "="
     for key, ylabel in (("J", "J (discounted return, eval)"), ("L", "L (episode length, eval)")):
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        shown = set()
         for label, d in data.items():
             line = plot_mean_band(ax, d, key, label)
-            if key == "J" and label in ORIGINAL_J:
-                ax.plot(ORIGINAL_EPOCHS, ORIGINAL_J[label], "x--", color=line.get_color(), alpha=0.7,
-                        label=f"{label} original")
-            if key == "L" and label in ORIGINAL_FINAL_L:
-                ax.plot([49], [ORIGINAL_FINAL_L[label]], "x", color=line.get_color(), ms=8,
-                        label=f"{label} original final")
+            method = label.replace(",", " ").split()[0] if label.strip() else label
+            if method in ORIGINAL_J and method not in shown:
+                shown.add(method)
+                if key == "J":
+                    ax.plot(ORIGINAL_EPOCHS, ORIGINAL_J[method], "x--", color=line.get_color(), alpha=0.7,
+                            label=f"{method} original")
+                else:
+                    ax.plot([49], [ORIGINAL_FINAL_L[method]], "x", color=line.get_color(), ms=8,
+                            label=f"{method} original final")
         ax.set_xlabel("epoch (800 training episodes each)")
         ax.set_ylabel(ylabel)
         ax.set_title(f"Ship steering, big field: {key}")
