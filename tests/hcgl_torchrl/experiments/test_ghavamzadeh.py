@@ -218,9 +218,12 @@ def _cfg(exp, *over):
 
 
 def test_ghavamzadeh_config_matches_the_thesis():
-    cfg = _cfg("ship_steering_big_ghavamzadeh", "runs=2", "envs_per_run=3")
+    exp = "ship_steering_big_ghavamzadeh"
+    cfg = _cfg(exp, "runs=2", "envs_per_run=3")
     assert cfg.env.preset == "big" and cfg.trainer.epochs == 50
-    assert (cfg.trainer.train_episodes, cfg.trainer.eval_episodes, cfg.envs_per_run) == (800, 200, 3)
+    assert (cfg.trainer.train_episodes, cfg.trainer.eval_episodes, cfg.envs_per_run) == (800, 50, 3)
+    # the thesis's 50 evaluation episodes, one per environment with the default 50 per run
+    assert _cfg(exp, "runs=2").envs_per_run == 50
     h, lo = cfg.agent.high, cfg.agent.low
     assert (h.n_tiles, h.gamma, h.lam, h.lr, h.epsilon, h.epsilon_delay, h.epsilon_factor, h.epsilon_every) == \
         (20, 0.99, 0.9, 0.08, 0.1, 3200, 1.01, 50)
@@ -240,9 +243,12 @@ def test_ghavamzadeh_config_matches_the_thesis():
 
 
 def test_hcgl_big_config_matches_the_thesis():
-    cfg = _cfg("ship_steering_big", "runs=2", "envs_per_run=3")
+    exp = "ship_steering_big"
+    cfg = _cfg(exp, "runs=2", "envs_per_run=3")
     assert cfg.env.preset == "big" and cfg.trainer.epochs == 50
-    assert (cfg.trainer.train_episodes, cfg.trainer.eval_episodes, cfg.envs_per_run) == (800, 200, 3)
+    assert (cfg.trainer.train_episodes, cfg.trainer.eval_episodes, cfg.envs_per_run) == (800, 50, 3)
+    # the thesis's 50 evaluation episodes, one per environment with the default 50 per run
+    assert _cfg(exp, "runs=2").envs_per_run == 50
     h, lo = cfg.agent.high, cfg.agent.low
     assert list(h.mu) == [500.0, 500.0] and list(h.sigma) == [255.0, 255.0] and h.eps == 50.0
     assert lo.eps == 5e-4 and lo.close == 2.0 and lo.horizon == 100
