@@ -9,8 +9,8 @@ runs: 5
 # 50 environments per run (until 2026-12-17: 200), as the HCGL experiment: with E environments a
 # run's learners fit on episodes drawn with parameters several updates old.  This agent learns faster
 # early with 50 (mean J of epochs 5-10: -91.4 against -92.8 with 200, 5 runs) and is level with the
-# 200-per-run curve from epoch 11 (docs/ship_steering_big.md, "Environments per run").  The original
-# ran one environment per run.
+# 200-per-run curve from epoch 11 and at the end (e41-50: -89.59 against -89.60; docs/ship_steering_big.md,
+# "Environments per run").  The original ran one environment per run.
 envs_per_run: 50
 trainer:
   epochs: 50
