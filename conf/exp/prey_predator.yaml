@@ -8,6 +8,11 @@ defaults:
 exp: prey_predator_${high.name}
 runs: 1
 envs_per_run: 100
+# Two intra-op threads: C_H's 500x300x300 gradient products then run on both cores (about 13
+# instead of 17 ms per update).  The one-run experiment took 41 min with 2 threads on the 2026-12-17
+# machine; epochs 1-8 took 607 s against 795 s with 1 thread, which puts a 1-thread run near 54 min,
+# close to the 60-minute bar (docs/prey_predator.md, "Cost").  threads=1 when sharing the cores.
+threads: 2
 trainer:
   epochs: 50
   train_episodes: 1000
