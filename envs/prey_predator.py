@@ -59,6 +59,23 @@ recorded in REFERENCE §2):
 
   The look-ahead is done whatever the speed (also when ``v = 0``), as A.5 computes ``omega``
   independently of ``v``.  The rays of 3 and both candidates of 5 are cast in one batched pass.
+* **The original's prey** (``prey_policy="orig"``): the controller of the original code
+  (``mushroom_hierarchical/environments/prey_predator.py`` of AIRLab-POLIMI/mushroom_hierarchical,
+  whose obstacles, start rule, reward, catch test and horizon are the ones above), re-implemented
+  batched.  It differs from our reading of the text in three places:
+
+  a. The gain ``k = 1/pi`` is *per control step* (the original's actions are per-step
+     increments): ``omega dt = k * wrap(attack - theta_prey)``, i.e. ``omega = k / dt * error``,
+     10x the text reading's gain, still clipped to ``+-2.1666``.
+  b. The look-ahead ray (``1.5 m``) is cast along the *direction of flight* ``attack``, not the
+     heading, and only when ``v > 0`` (``d <= 3``).  If it hits a segment (the nearest decides), the
+     prey steers, with the same proportional law, toward ``attack + sign * pi/2``: ``sign = +1`` if
+     the segment's direction (oriented toward ``+x``, or ``+y`` if vertical) lies in ``[0, pi/2]``
+     counter-clockwise of ``attack`` or at least ``pi/2`` clockwise of it, else ``-1`` (the side of
+     the wall direction closer to the direction of flight).
+  c. The inversion ray (``0.9 m``) points *sideways*, along ``theta_prey + sign * pi/2``; if it
+     hits any segment (the first one included), ``sign`` flips and the prey turns at the maximum
+     rate that way (``error = sign * pi``).
 * The dynamics do not freeze a caught state: like the other environments, ``terminated`` is the
   absorbing flag and TorchRL resets the row.
 """
@@ -107,6 +124,9 @@ class PreyPredatorParams:
     invert_distance: float = 0.9
     #: rule 4's reading (module docstring): "along" turns to slide along the wall, "back" away from it
     wall_turn: str = "along"
+    #: "text": rules 1-5 of the module docstring (our reading of A.5's text, ``wall_turn`` applies);
+    #: "orig": the original code's controller (module docstring, "The original's prey")
+    prey_policy: str = "text"
     start_min_distance: float = 0.4  # (orig) start rows with distance <= this are redrawn
     start_max_retries: int = 100
     horizon: int = 500
@@ -123,6 +143,8 @@ class PreyPredatorParams:
                 bad(name, "> 0")
         if self.wall_turn not in ("along", "back"):
             bad("wall_turn", '"along" or "back"')
+        if self.prey_policy not in ("text", "orig"):
+            bad("prey_policy", '"text" or "orig"')
         if not 0 < self.stop_fraction < 1:
             bad("stop_fraction", "in (0, 1)")
         if not self.prey_near <= self.prey_far:
@@ -226,15 +248,15 @@ class PreyPredatorEnv(BatchedEnv):
 
     def prey_action(self, state: torch.Tensor) -> torch.Tensor:
         """The prey's evasion action ``[v, omega]`` (``[*B, 2]``) on ``state`` (thesis A.5; the
-        concrete rules are numbered 1-5 in the module docstring)."""
+        concrete rules are numbered 1-5 in the module docstring, ``prey_policy="orig"`` a-c)."""
+        if self.params.prey_policy == "orig":
+            return self._prey_action_orig(state)
         p = self.params
         xp, yp = state[..., 0], state[..., 1]
         xq, yq, th = state[..., 3], state[..., 4], state[..., 5]
         dx, dy = xq - xp, yq - yp
         dist = torch.hypot(dx, dy)
-        # 1. speed bands
-        v = torch.where(dist <= p.prey_near, self._v_near, self._v_mid)
-        v = torch.where(dist > p.prey_far, self._zero, v)
+        v = self._prey_speed(dist)                               # 1. speed bands
         # 2. proportional heading control toward the direction of flight
         err = wrap_angle(torch.atan2(dy, dx) - th)
         omega = (p.prey_gain * err).clamp(-p.prey_omega_max, p.prey_omega_max)
@@ -261,6 +283,44 @@ class PreyPredatorEnv(BatchedEnv):
         ccw = ccw ^ invert
         avoid = torch.where(ccw, self._w_max, -self._w_max)
         omega = torch.where(collide, avoid, omega)
+        return torch.stack([v, omega], dim=-1)
+
+    def _prey_speed(self, dist):
+        """Rule 1, the speed bands (both policies)."""
+        p = self.params
+        v = torch.where(dist <= p.prey_near, self._v_near, self._v_mid)
+        return torch.where(dist > p.prey_far, self._zero, v)
+
+    def _prey_action_orig(self, state: torch.Tensor) -> torch.Tensor:
+        """The original code's prey controller (module docstring, "The original's prey", a-c)."""
+        p = self.params
+        xp, yp = state[..., 0], state[..., 1]
+        xq, yq, th = state[..., 3], state[..., 4], state[..., 5]
+        dx, dy = xq - xp, yq - yp
+        v = self._prey_speed(torch.hypot(dx, dy))
+        attack = torch.atan2(dy, dx)
+        err = wrap_angle(attack - th)
+        # b. the flight-direction look-ahead (closed ray, as the original's intersection test)
+        L = p.collision_lookahead
+        t, hit, _, _ = segment_hit_times(xq, yq, L * torch.cos(attack), L * torch.sin(attack),
+                                         self._segs)
+        collide = hit.any(-1) & (v > 0)
+        idx = t.argmin(dim=-1)
+        sx, sy = self._segs[2][idx], self._segs[3][idx]
+        flip = (sx < 0) | ((sx == 0) & (sy < 0))
+        ang = wrap_angle(torch.atan2(torch.where(flip, -sy, sy), torch.where(flip, -sx, sx)) - attack)
+        half = math.pi / 2
+        sign = torch.where(((ang >= 0) & (ang <= half)) | (ang <= -half), 1.0, -1.0).to(th.dtype)
+        err_avoid = wrap_angle(attack + sign * half - th)
+        # c. the sideways inversion ray
+        side = th + sign * half
+        D = p.invert_distance
+        lateral = segment_hit_times(xq, yq, D * torch.cos(side), D * torch.sin(side),
+                                    self._segs)[1].any(-1)
+        err_avoid = torch.where(lateral, -sign * math.pi, err_avoid)
+        err = torch.where(collide, err_avoid, err)
+        # a. the gain is per control step
+        omega = (p.prey_gain / p.dt * err).clamp(-p.prey_omega_max, p.prey_omega_max)
         return torch.stack([v, omega], dim=-1)
 
     def _move(self, x, y, th, v, omega):

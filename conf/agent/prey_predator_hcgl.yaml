@@ -6,9 +6,11 @@ gamma: 0.99
 high: ${high}
 low:
   # C_L: GPOMDP, diagonal Gaussian linear in a Fourier basis over (heading error, distance),
-  # output the predator's [v, omega] (clipped by the environment). Initial std (thesis 0.25, orig 0.1).
+  # output the predator's [v, omega] in m/s and rad/s (clipped by the environment). Initial std
+  # (thesis 0.25). The original code's actions are per-step increments [v dt, omega dt]: its std 0.1
+  # and step 2e-4 are sigma 1.0 and eps 2e-2 here (parameters 1/dt = 10x larger, so eps 100x).
   sigma: 0.25
-  # Adaptive (norm-bounded) step of §3.9.1.
+  # Adaptive (norm-bounded) step of §3.9.1: each update moves the parameters by sqrt(eps).
   eps: 2.0e-4
   # Update after this many induced episodes.
   fit_every: 10

@@ -10,6 +10,9 @@ high:
   sigma: [255.0, 255.0]
   eps: 50.0
   fit_every: 20
+  # Its reward R_gamma: "discounted" restarts the discount at each decision; "episode_discounted"
+  # is the original code's (the discount runs on from the episode start: C_H's return is J).
+  reward: discounted
 low:
   mu: 0.0
   sigma: 0.001

@@ -10,6 +10,9 @@ high:
   eps: 10.0
   # Update after this many of C_H's induced episodes (= environment episodes).
   fit_every: 20
+  # Its reward R_gamma: "discounted" restarts the discount at each decision; "episode_discounted"
+  # is the original code's (the discount runs on from the episode start: C_H's return is J).
+  reward: discounted
 low:
   # C_L: PGPE on u = |k| * heading error, k ~ N(mu, sigma^2) per induced episode.
   mu: 0.0

@@ -4,7 +4,7 @@
 
 Each predator drives at full speed ``v = 1`` and steers toward the prey, ``omega = clip(k * heading
 error)``, from the same start states, under both readings of A.5's wall rule
-(``PreyPredatorParams.wall_turn``).  Prints, per predator and reading: J, L, the share of episodes
+(``PreyPredatorParams.wall_turn``) and under the original code's prey (``prey_policy="orig"``).  Prints, per predator and reading: J, L, the share of episodes
 that reach the 500-step horizon (prey never caught), the mean length of the others, and the share of
 the horizon episodes that end without line of sight (an obstacle between the two robots).  Used by
 docs/prey_predator.md, "Where the length goes".
@@ -46,8 +46,10 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     start = PreyPredatorEnv([a.episodes], seed=a.seed, dtype=torch.float64)._initial_state((a.episodes,))
     print("reading  gain  J       L      at horizon  L of the others  horizon ends without line of sight")
-    for reading in ("along", "back"):
-        env = PreyPredatorEnv([a.episodes], dtype=torch.float64, wall_turn=reading)
+    readings = {"along": {"wall_turn": "along"}, "back": {"wall_turn": "back"},
+                "orig": {"prey_policy": "orig"}}
+    for reading, prey in readings.items():
+        env = PreyPredatorEnv([a.episodes], dtype=torch.float64, **prey)
         for gain in (1.0, 3.0, 10.0):
             J, L, end = pursuit_episodes(env, start, gain)
             h = L >= env.params.horizon

@@ -6,6 +6,10 @@ decision's reward) and the carried value restarts from zero, so that the block t
 ``t_k`` reads, at its next decision ``t_{k+1}``, the reward of ``r_{t_k+1} .. r_{t_{k+1}}``:
 
 * ``"discounted"``: ``sum_j gamma^j r_{t_k+1+j}`` (gamma raised to the steps since the decision),
+* ``"episode_discounted"``: ``sum_j gamma^(t_k+j) r_{t_k+1+j}``, gamma raised to the steps since the
+  *episode* started: the discount is not restarted at a decision, so with an undiscounted high
+  level the rewards of an episode's decisions add up to the environment's discounted return.  This is
+  the original code's accumulator (its ``reward_accumulator_block`` keeps ``df`` across alarms),
 * ``"sum"``: plain sum, ``"mean"``: the mean over the steps.
 
 It exposes ``("hcgl", name, "steps")``: the number of rewards accumulated in the output (the ``N`` of
@@ -21,7 +25,7 @@ from .base import Block, Carried
 
 __all__ = ["RewardAccumulator"]
 
-MODES = ("discounted", "sum", "mean")
+MODES = ("discounted", "episode_discounted", "sum", "mean")
 
 
 class RewardAccumulator(Block):
@@ -36,7 +40,10 @@ class RewardAccumulator(Block):
         self.mode, self.gamma = mode, float(gamma)
 
     def carried(self):
-        return {"sum": Carried((1,)), "steps": Carried((1,), torch.int64)}
+        c = {"sum": Carried((1,)), "steps": Carried((1,), torch.int64)}
+        if self.mode == "episode_discounted":
+            c["episode_steps"] = Carried((1,), torch.int64)
+        return c
 
     def extra_out_keys(self):
         return [K.record_key(self.name, "steps")]
@@ -48,9 +55,15 @@ class RewardAccumulator(Block):
         # the first cycle of an episode carries no reward: start from zero there
         s_prev = torch.where(init, torch.zeros_like(s_old), s_old)
         n_prev = torch.where(init, torch.zeros_like(n_old), n_old)
-        gamma = self.gamma if self.mode == "discounted" else 1.0
-        d_prev = gamma ** n_prev.to(s_old.dtype)  # gamma^(steps since the decision)
         counted = ~init
+        if self.mode == "episode_discounted":
+            e_old = td.get(self.carried_key("episode_steps"))
+            e_prev = torch.where(init, torch.zeros_like(e_old), e_old)
+            d_prev = self.gamma ** e_prev.to(s_old.dtype)  # gamma^(steps since the episode began)
+            self._set_carried(td, "episode_steps", e_prev + counted.long(), old=e_old)
+        else:
+            gamma = self.gamma if self.mode == "discounted" else 1.0
+            d_prev = gamma ** n_prev.to(s_old.dtype)  # gamma^(steps since the decision)
         s = s_prev + torch.where(counted, d_prev * r, torch.zeros_like(r))
         n = n_prev + counted.long()
         if self.mode == "mean":

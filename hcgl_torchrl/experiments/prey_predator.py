@@ -113,7 +113,9 @@ in CPU per epoch (docs/prey_predator.md, "Cost")."""
 
 DEFAULT_LOW = {"sigma": 0.25, "eps": 2e-4, "fit_every": 10, "horizon": 10, "max_frequency": 10,
                "fourier_bounds": "thesis", "learn_std": True}
-"""C_L settings (thesis; *(orig)* sigma 0.1 and ``fourier_bounds="orig"``)."""
+"""C_L settings (thesis).  *(orig)*: ``fourier_bounds="orig"``, and sigma 0.1, eps 2e-4 in the original's
+per-step action units (``[v dt, omega dt]``), which are ``sigma=1.0``, ``eps=2e-2`` in the m/s and rad/s
+actions used here: the parameters are ``1/dt`` times larger, the step's norm ``sqrt(eps)`` with them."""
 
 FOURIER_BOUNDS = ("thesis", "orig")
 """C_L's Fourier-basis normalisation: ``"thesis"`` maps heading error ``[-pi, pi]`` and distance

@@ -4,7 +4,9 @@ C_H picks a position set-point; phi turns it into (heading error, distance) w.r.
 turns the heading error into the rudder command u; C_L's induced episode ends after 100 steps or
 within 0.2 m of the set-point (big field: 2 m *(orig)*), and its alarm makes C_H pick a new set-point.
 C_H is rewarded by R_gamma, the gamma = 0.99 discounted sum of environment rewards since its
-decision; C_L by R_L = cos(heading error).
+decision (``high_reward="episode_discounted"``: the original code's accumulator, whose discount runs
+on from the episode start, so that C_H's undiscounted return is the environment's J); C_L by
+R_L = cos(heading error).
 """
 from __future__ import annotations
 
@@ -35,7 +37,8 @@ def _cos_heading_error(e: torch.Tensor) -> torch.Tensor:
 
 
 def ship_steering_graph(high_policy, low_policy, high_learner=None, low_learner=None, *,
-                        gamma: float = 0.99, low_horizon: int = 100, close: float = 0.2) -> ControlGraph:
+                        gamma: float = 0.99, low_horizon: int = 100, close: float = 0.2,
+                        high_reward: str = "discounted") -> ControlGraph:
     """Fig. 4.1 as a :class:`ControlGraph` (not yet compiled)."""
     g = ControlGraph()
     g.add("C_H", ControlBlock(high_policy, learner=high_learner, gamma=1.0))
@@ -43,7 +46,7 @@ def ship_steering_graph(high_policy, low_policy, high_learner=None, low_learner=
     g.add("C_L", ControlBlock(low_policy, learner=low_learner, horizon=low_horizon,
                               absorbing=lambda e: e[..., 1:2] < close))
     g.add("R_L", FunctionBlock(_cos_heading_error, out_dim=1))
-    g.add("R_gamma", RewardAccumulator("discounted", gamma))
+    g.add("R_gamma", RewardAccumulator(high_reward, gamma))
 
     g.data(STATE, "phi").data("C_H", "phi").data("phi", "C_L").data("C_L", ACTION)
     g.data(STATE, "C_H")
@@ -96,7 +99,8 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
 
     C_H: GPOMDP on a constant-mean diagonal Gaussian set-point policy (mean and std learned, from
     mu and sigma), adaptive step
-    ``eps``, fit every ``fit_every`` of its episodes, its own gamma 1 (R_gamma already discounts).
+    ``eps``, fit every ``fit_every`` of its episodes, its own gamma 1 (R_gamma already discounts;
+    ``reward``: R_gamma's mode, ``"discounted"`` or the original's ``"episode_discounted"``).
     C_L: PGPE on ``u = |k| * heading error`` with ``k ~ N(mu, sigma^2)`` per induced episode,
     adaptive step ``eps``, fit every ``fit_every`` induced episodes of ``horizon`` steps or until
     within ``close`` metres of the set-point; its episodic returns discounted with ``gamma``.
@@ -105,7 +109,11 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
     from ..policies import (BlackBoxPolicy, DiagonalGaussianDistribution, DiagonalGaussianPolicy, ProportionalPolicy,
                             constant_feature)
 
-    h = {"mu": [75.0, 75.0], "sigma": [40.0, 40.0], "eps": 10.0, "fit_every": 20, **(high or {})}
+    h = {"mu": [75.0, 75.0], "sigma": [40.0, 40.0], "eps": 10.0, "fit_every": 20, "reward": "discounted",
+         **(high or {})}
+    if h["reward"] not in ("discounted", "episode_discounted"):
+        raise ValueError(f"ship-steering C_H: reward must be 'discounted' or 'episode_discounted', got "
+                         f"{h['reward']!r} (set agent.high.reward)")
     lo = {"mu": 0.0, "sigma": 1e-3, "eps": 5e-4, "fit_every": 10, "horizon": 100, "close": 0.2, **(low or {})}
     # constant mean (a linear policy on the constant feature) and learned diagonal std, as the original
     high_policy = DiagonalGaussianPolicy(4, 2, std=h["sigma"], n_runs=runs, features=constant_feature, n_features=1,
@@ -115,4 +123,4 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
     low_policy = BlackBoxPolicy(ProportionalPolicy(2, 1, n_runs=runs, features=_heading_error, n_features=1), dist)
     low_learner = PGPE(dist, n_episodes=lo["fit_every"], step=AdaptiveStep(lo["eps"]), gamma=gamma)
     return ship_steering_graph(high_policy, low_policy, high_learner, low_learner, gamma=gamma,
-                               low_horizon=lo["horizon"], close=lo["close"])
+                               low_horizon=lo["horizon"], close=lo["close"], high_reward=h["reward"])

@@ -232,6 +232,38 @@ def test_prey_avoidance_rotation_and_inversion():
     assert back[:, 1].tolist() == pytest.approx([W_PREY, -W_PREY, W_PREY, -W_PREY], abs=1e-12)
 
 
+def test_prey_orig_policy_hand_computed():
+    # prey_policy="orig" (module docstring a-c): gain 1/pi per 0.1 s step, i.e. omega = error / (0.1 pi)
+    env = PreyPredatorEnv([6], dtype=F64, prey_policy="orig")
+    s = torch.tensor([
+        # free, flight direction 0, heading pi/2: error -pi/2 -> -5 rad/s, clipped
+        [-1.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2],
+        # free, heading 0.1: -0.1 / (0.1 pi) = -1/pi
+        [-1.0, 0.0, 0.0, 0.0, 0.0, 0.1],
+        # the right border 1 m along the flight direction 0; its direction (0, +10) is pi/2
+        # counter-clockwise of it -> sign +1, target pi/2, error pi/2 -> clipped +W; the sideways
+        # ray (4, 0) -> (4, 0.9) is free
+        [3.0, 0.0, 0.0, 4.0, 0.0, 0.0],
+        # the same in the top pocket: the sideways ray (4, 4.5) -> (4, 5.4) hits the top border ->
+        # inverted, error -pi -> -W
+        [3.0, 4.5, 0.0, 4.0, 4.5, 0.0],
+        # flight direction atan2(1, 0.5) = 1.1071 toward the segment y = 3.48 (0.48 / sin 1.1071 =
+        # 0.537 m ahead); its direction (+4, 0) is 1.1071 clockwise of it -> sign -1, target
+        # 1.1071 - pi/2 = -0.4636, heading 0: omega = -0.4636 / (0.1 pi) = -1.4758; sideways ray
+        # (3, 3) -> (3, 2.1) free
+        [2.5, 2.0, 0.0, 3.0, 3.0, 0.0],
+        # as row 3 but 3.5 m away (v = 0): no look-ahead, plain flight control, error 0.3 -> 0.9549
+        [0.5, 0.0, 0.0, 4.0, 0.0, -0.3],
+    ], dtype=F64)
+    a = env.prey_action(s)
+    assert a[:, 0].tolist() == pytest.approx([1.3, 1.3, 1.3, 1.3, 1.3, 0.0], abs=1e-12)
+    assert a[:, 1].tolist() == pytest.approx(
+        [-W_PREY, -1 / math.pi, W_PREY, -W_PREY, -0.46364760900080615 / (0.1 * math.pi),
+         0.3 / (0.1 * math.pi)], abs=1e-9)
+    # the text reading of the same rows differs (its gain is 10x smaller, its rays follow the heading)
+    assert _env([6]).prey_action(s)[1, 1].item() == pytest.approx(-0.1 / math.pi, abs=1e-12)
+
+
 def test_prey_action_batched_shape():
     env = _env([3, 5], dtype=torch.float32)
     td = env.reset()
@@ -346,7 +378,8 @@ def test_bad_batch_size(bad):
 @pytest.mark.parametrize("kw, name", [({"stop_fraction": 1.0}, "stop_fraction"), ({"dt": 0.0}, "dt"),
                                       ({"horizon": 0}, "horizon"), ({"prey_near": 4.0}, "prey_near"),
                                       ({"obstacles": ((0, 0, 1),)}, "obstacles"),
-                                      ({"wall_turn": "away"}, "wall_turn")])
+                                      ({"wall_turn": "away"}, "wall_turn"),
+                                      ({"prey_policy": "mushroom"}, "prey_policy")])
 def test_bad_params(kw, name):
     with pytest.raises(ValueError, match=name):
         PreyPredatorEnv([1], **kw)

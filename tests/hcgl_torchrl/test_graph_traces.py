@@ -43,6 +43,10 @@ def test_high_level_holds_until_low_level_alarm(tiny_env):
     # r_t = t (reward of the transition into x_t), 0 at the first cycle; reset on the alarm received at 3, 6, 9
     ("discounted", [0, 1, 1 + .5 * 2, 1 + .5 * 2 + .25 * 3, 4, 4 + .5 * 5, 4 + .5 * 5 + .25 * 6, 7, 7 + .5 * 8,
                     7 + .5 * 8 + .25 * 9]),
+    # the discount runs on from the episode start (r_t weighted 0.5^(t-1)), only the sum restarts
+    ("episode_discounted", [0, 1, 1 + .5 * 2, 1 + .5 * 2 + .25 * 3, .125 * 4, .125 * 4 + .5 ** 4 * 5,
+                            .125 * 4 + .5 ** 4 * 5 + .5 ** 5 * 6, .5 ** 6 * 7, .5 ** 6 * 7 + .5 ** 7 * 8,
+                            .5 ** 6 * 7 + .5 ** 7 * 8 + .5 ** 8 * 9]),
     ("sum", [0, 1, 3, 6, 4, 9, 15, 7, 15, 24]),
     ("mean", [0, 1, 1.5, 2, 4, 4.5, 5, 7, 7.5, 8]),
 ])
