@@ -6,12 +6,13 @@ gamma: 0.99
 high: ${high}
 low:
   # C_L: GPOMDP, diagonal Gaussian linear in a Fourier basis over (heading error, distance),
-  # output the predator's [v, omega] in m/s and rad/s (clipped by the environment). Initial std
-  # (thesis 0.25). The original code's actions are per-step increments [v dt, omega dt]: its std 0.1
+  # output the predator's [v, omega] in m/s and rad/s (clipped by the environment). The original
+  # code's actions are per-step increments [v dt, omega dt]: its initial std 0.1 (the thesis: 0.25)
   # and step 2e-4 are sigma 1.0 and eps 2e-2 here (parameters 1/dt = 10x larger, so eps 100x).
-  sigma: 0.25
+  # Until 2026-12-18: sigma 0.25 and eps 2e-4 read in m/s, a 10x smaller std and step.
+  sigma: 1.0
   # Adaptive (norm-bounded) step of §3.9.1: each update moves the parameters by sqrt(eps).
-  eps: 2.0e-4
+  eps: 2.0e-2
   # Update after this many induced episodes.
   fit_every: 10
   # Induced episode length (steps).
@@ -19,7 +20,7 @@ low:
   # Fourier basis: all frequency vectors in {0..max_frequency}^2 (121 features).
   max_frequency: 10
   # Its normalisation: thesis (heading error and distance each to [0, 1]) or orig (the original
-  # code's: each input normalised with the other's range).
-  fourier_bounds: thesis
+  # code's: each input normalised with the other's range; the default since 2026-12-18).
+  fourier_bounds: orig
   # Learn the std (the thesis's diagonal Gaussian policy, §3.7) or keep it at sigma.
   learn_std: true

@@ -46,8 +46,8 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     start = PreyPredatorEnv([a.episodes], seed=a.seed, dtype=torch.float64)._initial_state((a.episodes,))
     print("reading  gain  J       L      at horizon  L of the others  horizon ends without line of sight")
-    readings = {"along": {"wall_turn": "along"}, "back": {"wall_turn": "back"},
-                "orig": {"prey_policy": "orig"}}
+    readings = {"along": {"prey_policy": "text", "wall_turn": "along"},
+                "back": {"prey_policy": "text", "wall_turn": "back"}, "orig": {"prey_policy": "orig"}}
     for reading, prey in readings.items():
         env = PreyPredatorEnv([a.episodes], dtype=torch.float64, **prey)
         for gain in (1.0, 3.0, 10.0):

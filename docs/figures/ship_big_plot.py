@@ -2,7 +2,7 @@
 
     python docs/figures/ship_big_plot.py HCGL=/tmp/runs/big_hcgl Ghavamzadeh=/tmp/runs/big_gh
 
-writes docs/figures/ship_big_{J,L}.png: the mean over runs per epoch (band: +- one std over runs) of
+writes docs/figures/ship_big_{J,L}.png (``--prefix NAME``: NAME_{J,L}.png): the mean over runs per epoch (band: +- one std over runs) of
 every labelled run directory (the overlay of thesis Fig. 4.4), and the original code's learning curve
 of REFERENCE §3 (J at epochs 0/1/5/10/20/49) and final L as markers, once per method: beside the first
 label whose first word is ``HCGL`` or ``Ghavamzadeh`` (``"HCGL, E=50"=RUN_DIR`` works).
@@ -26,8 +26,11 @@ ORIGINAL_FINAL_L = {"HCGL": 244, "Ghavamzadeh": 163}
 
 
 def main(args: list[str]) -> None:
+    prefix = "ship_big"
+    if len(args) >= 2 and args[0] == "--prefix":
+        prefix, args = args[1], args[2:]
     if not args or any("=" not in a for a in args):
-        raise SystemExit("usage: ship_big_plot.py LABEL=RUN_DIR [LABEL=RUN_DIR ...]")
+        raise SystemExit("usage: ship_big_plot.py [--prefix NAME] LABEL=RUN_DIR [LABEL=RUN_DIR ...]")
     data = {a.rsplit("=", 1)[0]: load(a.rsplit("=", 1)[1]) for a in args}   # a label may hold "="
     for key, ylabel in (("J", "J (discounted return, eval)"), ("L", "L (episode length, eval)")):
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
@@ -49,7 +52,7 @@ def main(args: list[str]) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        fig.savefig(OUT / f"ship_big_{key}.png", dpi=110)
+        fig.savefig(OUT / f"{prefix}_{key}.png", dpi=110)
         plt.close(fig)
 
 

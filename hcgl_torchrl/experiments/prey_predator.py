@@ -111,11 +111,13 @@ DEFAULT_HIGH = {
 the original's schedule (one gradient step per decision); ``conf/high/dqn.yaml`` uses 10, 4x cheaper
 in CPU per epoch (docs/prey_predator.md, "Cost")."""
 
-DEFAULT_LOW = {"sigma": 0.25, "eps": 2e-4, "fit_every": 10, "horizon": 10, "max_frequency": 10,
-               "fourier_bounds": "thesis", "learn_std": True}
-"""C_L settings (thesis).  *(orig)*: ``fourier_bounds="orig"``, and sigma 0.1, eps 2e-4 in the original's
-per-step action units (``[v dt, omega dt]``), which are ``sigma=1.0``, ``eps=2e-2`` in the m/s and rad/s
-actions used here: the parameters are ``1/dt`` times larger, the step's norm ``sqrt(eps)`` with them."""
+DEFAULT_LOW = {"sigma": 1.0, "eps": 2e-2, "fit_every": 10, "horizon": 10, "max_frequency": 10,
+               "fourier_bounds": "orig", "learn_std": True}
+"""C_L settings *(orig)*: ``fourier_bounds="orig"``, and the original's sigma 0.1 (the thesis: 0.25) and
+eps 2e-4, which are in its per-step action units (``[v dt, omega dt]``): ``sigma=1.0``, ``eps=2e-2`` in
+the m/s and rad/s actions used here (the parameters are ``1/dt`` times larger, the step's norm
+``sqrt(eps)`` with them).  Until 2026-12-18 the defaults were sigma 0.25, eps 2e-4 (read in m/s) and
+``fourier_bounds="thesis"``."""
 
 FOURIER_BOUNDS = ("thesis", "orig")
 """C_L's Fourier-basis normalisation: ``"thesis"`` maps heading error ``[-pi, pi]`` and distance

@@ -23,7 +23,8 @@ W_PREY = 2.1666
 
 
 def _env(batch=(1,), dtype=F64, seed=0, **kw):
-    return PreyPredatorEnv(list(batch), dtype=dtype, seed=seed, **kw)
+    """The environment with the text reading of A.5's prey (rules 1-5), unless ``prey_policy`` is given."""
+    return PreyPredatorEnv(list(batch), dtype=dtype, seed=seed, **{"prey_policy": "text", **kw})
 
 
 def _step(env, state, action):
@@ -228,13 +229,15 @@ def test_prey_avoidance_rotation_and_inversion():
     # wall_turn="back", rule 4's other reading: the larger turn. Rows 1, 2 and 4 turn the other way;
     # in row 3 the counter-clockwise ray (heading -0.3 + 0.21666 from (4, -4.6), length 0.9, ends at
     # x = 4.897, y = -4.675) meets no other segment, so it is not inverted and stays ccw.
-    back = PreyPredatorEnv([4], dtype=F64, wall_turn="back").prey_action(s)
+    back = _env([4], wall_turn="back").prey_action(s)
     assert back[:, 1].tolist() == pytest.approx([W_PREY, -W_PREY, W_PREY, -W_PREY], abs=1e-12)
 
 
 def test_prey_orig_policy_hand_computed():
     # prey_policy="orig" (module docstring a-c): gain 1/pi per 0.1 s step, i.e. omega = error / (0.1 pi)
     env = PreyPredatorEnv([6], dtype=F64, prey_policy="orig")
+    # the class default stays the text reading (old run directories resume with their prey)
+    assert PreyPredatorEnv([1]).params.prey_policy == "text"
     s = torch.tensor([
         # free, flight direction 0, heading pi/2: error -pi/2 -> -5 rad/s, clipped
         [-1.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2],

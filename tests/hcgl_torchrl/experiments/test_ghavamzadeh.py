@@ -251,10 +251,12 @@ def test_hcgl_big_config_matches_the_thesis():
     assert _cfg(exp, "runs=2").envs_per_run == 50
     h, lo = cfg.agent.high, cfg.agent.low
     assert list(h.mu) == [500.0, 500.0] and list(h.sigma) == [255.0, 255.0] and h.eps == 50.0
+    assert h.fit_every == 80 and lo.fit_every == 10   # the original: 10 C_H fits per 800-episode epoch
     assert lo.eps == 5e-4 and lo.close == 2.0 and lo.horizon == 100
     agent = instantiate(cfg.agent, runs=2, seed=1, _convert_="all")
     # C_L's induced episode ends within 2 m of the set-point (phi's output is [heading error, distance])
     absorbing = agent.blocks["C_L"].absorbing
     assert absorbing(torch.tensor([[0.1, 1.9], [0.1, 2.1]], dtype=torch.float64)).squeeze(-1).tolist() == [True, False]
+    assert agent.blocks["C_H"].learner.n_episodes == 80
     torch.testing.assert_close(agent.blocks["C_H"].policy.std().reshape(-1, 2)[0],
                                torch.tensor([255.0, 255.0], dtype=torch.float64))

@@ -176,17 +176,24 @@ def test_configs(high, double):
     assert instantiate(faithful.agent, runs=1, seed=0, _convert_="all").blocks["C_H"].learner.cfg.decisions_per_update == 1
     low = g.blocks["C_L"]
     assert low.horizon == 10 and low.learner.n_episodes == 10 and low.policy.n_features == 121
-    torch.testing.assert_close(low.policy.sigma, torch.full((2, 2), 0.25, dtype=torch.float64))
-    torch.testing.assert_close(low.policy.features.low, torch.tensor([-math.pi, 0.0], dtype=torch.float64))
-    orig = _cfg(["+exp=prey_predator", "agent.low.fourier_bounds=orig"])
-    basis = instantiate(orig.agent, runs=1, seed=0, _convert_="all").blocks["C_L"].policy.features
-    torch.testing.assert_close(basis.low, torch.tensor([0.0, -math.pi], dtype=torch.float64))
+    # the original's std 0.1 and step 2e-4 per 0.1 s step, in m/s: 1.0 and 2e-4 / 0.1^2
+    torch.testing.assert_close(low.policy.sigma, torch.full((2, 2), 1.0, dtype=torch.float64))
+    assert low.learner.step.eps == pytest.approx(2e-2)
+    assert cfg.env.prey_policy == "orig" and instantiate(cfg.env, batch_size=[1]).params.prey_policy == "orig"
+    # the original's Fourier normalisation by default, the thesis's on request
+    torch.testing.assert_close(low.policy.features.low, torch.tensor([0.0, -math.pi], dtype=torch.float64))
+    thesis = _cfg(["+exp=prey_predator", "agent.low.fourier_bounds=thesis"])
+    basis = instantiate(thesis.agent, runs=1, seed=0, _convert_="all").blocks["C_L"].policy.features
+    torch.testing.assert_close(basis.low, torch.tensor([-math.pi, 0.0], dtype=torch.float64))
     fixed = _cfg(["+exp=prey_predator", "agent.low.learn_std=false", "agent.low.sigma=0.1"])
     pol = instantiate(fixed.agent, runs=1, seed=0, _convert_="all").blocks["C_L"].policy
     assert [n for n, _ in pol.named_parameters()] == ["W"]          # only the mean is learned
     torch.testing.assert_close(pol.std(), torch.full((1, 1, 2), 0.1, dtype=torch.float64))
     fol = _cfg(["+exp=prey_predator_follow"])
-    assert isinstance(instantiate(fol.agent, runs=1, seed=0, _convert_="all").blocks["C_H"].policy, FollowPrey)
+    fol_agent = instantiate(fol.agent, runs=1, seed=0, _convert_="all")
+    assert isinstance(fol_agent.blocks["C_H"].policy, FollowPrey)
+    torch.testing.assert_close(fol_agent.blocks["C_L"].policy.sigma, torch.full((1, 2), 1.0, dtype=torch.float64))
+    assert fol.env.prey_policy == "orig"
 
 
 def test_fourier_bounds_thesis_and_orig_by_hand():
