@@ -4,10 +4,11 @@
 
 Each predator drives at full speed ``v = 1`` and steers toward the prey, ``omega = clip(k * heading
 error)``, from the same start states, under both readings of A.5's wall rule
-(``PreyPredatorParams.wall_turn``) and under the original code's prey (``prey_policy="orig"``).  Prints, per predator and reading: J, L, the share of episodes
-that reach the 500-step horizon (prey never caught), the mean length of the others, and the share of
-the horizon episodes that end without line of sight (an obstacle between the two robots).  Used by
-docs/prey_predator.md, "Where the length goes".
+(``PreyPredatorParams.wall_turn``) and under the original code's prey (``prey_policy="orig"``).
+Prints, per predator and reading: J, L, the share of episodes that reach the 500-step horizon (prey
+never caught), the mean length of the others, and the share of the horizon episodes that end without
+line of sight (an obstacle between the two robots).  Used by docs/prey_predator.md, "Where the
+length goes" and "The original code's prey and low-level units".
 """
 from __future__ import annotations
 
