@@ -9,7 +9,7 @@ low:
   # output the predator's [v, omega] in m/s and rad/s (clipped by the environment). The original
   # code's actions are per-step increments [v dt, omega dt]: its initial std 0.1 (the thesis: 0.25)
   # and step 2e-4 are sigma 1.0 and eps 2e-2 here (parameters 1/dt = 10x larger, so eps 100x).
-  # Until 2026-12-18: sigma 0.25 and eps 2e-4 read in m/s, a 10x smaller std and step.
+  # Until 2026-12-18: sigma 0.25 and eps 2e-4 read in m/s, a 4x smaller std and a 10x shorter step.
   sigma: 1.0
   # Adaptive (norm-bounded) step of §3.9.1: each update moves the parameters by sqrt(eps).
   eps: 2.0e-2
