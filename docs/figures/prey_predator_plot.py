@@ -3,7 +3,8 @@
     python docs/figures/prey_predator_plot.py DQN=/tmp/runs/pp_dqn5 DDQN=/tmp/runs/pp_ddqn5 \
         follow=/tmp/runs/pp_follow5
 
-writes docs/figures/prey_predator_{J,L}.png (``--prefix NAME``: NAME_{J,L}.png): the mean over runs per epoch (band: +- one std over
+A RUN_DIR may be several comma-separated directories (one run per seed): their runs are pooled.
+It writes docs/figures/prey_predator_{J,L}.png (``--prefix NAME``: NAME_{J,L}.png): the mean over runs per epoch (band: +- one std over
 runs) of every labelled run directory, and the original code's learning curve of REFERENCE §3
 (J at epochs 0/1/5/10/20 for DQN and DDQN, mean over 25 runs, as markers; its final e49 J and L as
 dotted lines). The x axis stops at epoch 10 while the runs are shorter.

@@ -7,8 +7,21 @@ from pathlib import Path
 import numpy as np
 
 
-def load(run_dir: str) -> dict[str, np.ndarray]:
-    """metrics.csv -> {"epoch": [n], "J": [runs, n], "L": [runs, n]} (NaN where a run lacks an epoch)."""
+def load(run_dirs: str) -> dict[str, np.ndarray]:
+    """metrics.csv -> {"epoch": [n], "J": [runs, n], "L": [runs, n]} (NaN where a run lacks an epoch).
+
+    ``run_dirs`` may name several directories separated by commas (one run per seed, ``seed=K``):
+    their runs are stacked, and they must hold the same epochs.
+    """
+    parts = [_load_one(p) for p in run_dirs.split(",")]
+    for p, d in zip(run_dirs.split(","), parts):
+        if not np.array_equal(d["epoch"], parts[0]["epoch"]):
+            raise SystemExit(f"{p}: epochs {d['epoch'].min()}..{d['epoch'].max()} differ from those of "
+                             f"{run_dirs.split(',')[0]}; stack only finished runs of the same length")
+    return {"epoch": parts[0]["epoch"], **{k: np.concatenate([d[k] for d in parts]) for k in ("J", "L")}}
+
+
+def _load_one(run_dir: str) -> dict[str, np.ndarray]:
     rows = list(csv.DictReader(open(Path(run_dir) / "metrics.csv")))
     epochs = sorted({int(r["epoch"]) for r in rows})
     runs = sorted({int(r["run"]) for r in rows})
