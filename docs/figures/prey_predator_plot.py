@@ -6,8 +6,8 @@
 A RUN_DIR may be several comma-separated directories (one run per seed): their runs are pooled.
 It writes docs/figures/prey_predator_{J,L}.png (``--prefix NAME``: NAME_{J,L}.png): the mean over runs per epoch (band: +- one std over
 runs) of every labelled run directory, and the original code's learning curve of REFERENCE §3
-(J at epochs 0/1/5/10/20 for DQN and DDQN, mean over 25 runs, as markers; its final e49 J and L as
-dotted lines). The x axis stops at epoch 10 while the runs are shorter.
+(J at epochs 0/1/5/10/20 for DQN and DDQN, mean over 25 runs, as markers; its final J (e49) and L (e50) as
+dotted lines; the original code's epoch-50 J and L on the environment we reproduce, dash-dotted). The x axis stops at epoch 10 while the runs are shorter.
 """
 from __future__ import annotations
 
@@ -25,6 +25,9 @@ ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
 ORIGINAL_J = {"DQN": [-542.8, -373.2, -324.7, -316.1, -274.5, -261.7],
               "DDQN": [-542.3, -372.1, -309.0, -289.1, -263.4, -271.1]}
 ORIGINAL_FINAL_L = {"DQN": 181, "DDQN": 194}
+# The original code's stored plots (out/prey_predator/{J,L}.tex) before commit 702f23d, whose epoch 0
+# matches our environment's (J about -560): epoch-50 J and L of 25 runs (docs/prey_predator.md).
+ORIGINAL_SAME_ENV_FINAL = {"DQN": {"J": -290.8, "L": 235.7}, "DDQN": {"J": -282.7, "L": 220.1}}
 
 
 def main(args: list[str]) -> None:
@@ -45,7 +48,11 @@ def main(args: list[str]) -> None:
                            label=f"{label} original final (e49) {ORIGINAL_J[label][-1]}")
             if key == "L" and label in ORIGINAL_FINAL_L:
                 ax.axhline(ORIGINAL_FINAL_L[label], color=line.get_color(), ls=":", alpha=0.7,
-                           label=f"{label} original final (e49) {ORIGINAL_FINAL_L[label]}")
+                           label=f"{label} original final (e50) {ORIGINAL_FINAL_L[label]}")
+            if label in ORIGINAL_SAME_ENV_FINAL:
+                v = ORIGINAL_SAME_ENV_FINAL[label][key]
+                ax.axhline(v, color=line.get_color(), ls="-.", alpha=0.5,
+                           label=f"{label} original code, our environment (e50) {v}")
         last = max(int(d["epoch"].max()) for d in data.values())
         ax.set_xlim(-0.3, max(10, last) + 0.5 if last < 20 else 50)
         ax.set_xlabel("epoch (1000 training episodes each)")
