@@ -13,11 +13,12 @@ def load(run_dirs: str) -> dict[str, np.ndarray]:
     ``run_dirs`` may name several directories separated by commas (one run per seed, ``seed=K``):
     their runs are stacked, and they must hold the same epochs.
     """
-    parts = [_load_one(p) for p in run_dirs.split(",")]
-    for p, d in zip(run_dirs.split(","), parts):
+    dirs = run_dirs.split(",")
+    parts = [_load_one(p) for p in dirs]
+    for p, d in zip(dirs, parts):
         if not np.array_equal(d["epoch"], parts[0]["epoch"]):
             raise SystemExit(f"{p}: epochs {d['epoch'].min()}..{d['epoch'].max()} differ from those of "
-                             f"{run_dirs.split(',')[0]}; stack only finished runs of the same length")
+                             f"{dirs[0]}; stack only finished runs of the same length")
     return {"epoch": parts[0]["epoch"], **{k: np.concatenate([d[k] for d in parts]) for k in ("J", "L")}}
 
 
