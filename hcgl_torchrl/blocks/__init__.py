@@ -2,9 +2,9 @@
 from .accumulator import RewardAccumulator
 from .base import Block, Carried
 from .control import ControlBlock, Learner
-from .function import ConstantBlock, FunctionBlock
+from .function import ConstantBlock, DelayBlock, FunctionBlock
 from .hold import HoldBlock
 from .selector import SelectorBlock
 
-__all__ = ["Block", "Carried", "ControlBlock", "Learner", "FunctionBlock", "ConstantBlock", "HoldBlock",
+__all__ = ["Block", "Carried", "ControlBlock", "Learner", "FunctionBlock", "ConstantBlock", "DelayBlock", "HoldBlock",
            "RewardAccumulator", "SelectorBlock"]

@@ -135,9 +135,9 @@ class ControlGraph:
             if e.kind == "alarm":
                 src = self.blocks.get(e.src)
                 if src is None or not src.raises_alarm:
-                    raise EdgeError(f"{e}: {e.src!r} raises no alarm (only control blocks with a horizon or "
-                                    f"an absorbing predicate end induced episodes); connect an alarm from such a "
-                                    f"ControlBlock")
+                    raise EdgeError(f"{e}: {e.src!r} raises no alarm; alarms come from a ControlBlock with a "
+                                    f"horizon or an absorbing predicate (the end of its induced episode) or from a "
+                                    f"FunctionBlock(fn, alarm=predicate) (an event on its inputs)")
             if e.kind == "reward":
                 if not isinstance(self.blocks.get(e.dst), ControlBlock):
                     raise EdgeError(f"{e}: only control blocks take a reward; use a data edge into "
@@ -215,7 +215,7 @@ class ControlGraph:
         def node(src):
             if isinstance(src, tuple):  # ("chain_in", selector)
                 return src[1]
-            if src in K.INTERFACES:
+            if src in K.INTERFACES or self.blocks[src].delays:  # a delay's output is last cycle's
                 return None
             return f"{src}/tail" if isinstance(self.blocks[src], SelectorBlock) else src
 
@@ -238,10 +238,7 @@ class ControlGraph:
                 return
             if state.get(n) == "active":
                 cyc = (path[path.index(n):] + [n])[::-1]  # in data-flow direction
-                raise CycleError(
-                    "the graph has a cycle outside the action interface: " + " -> ".join(cyc)
-                    + "; break it with an alarm edge (read one cycle later), a hold, or by reading the last "
-                    "action from the 'action' interface")
+                raise CycleError(self._cycle_message(cyc))
             state[n] = "active"
             for d in deps[n]:
                 visit(d, path + [n])
@@ -252,6 +249,23 @@ class ControlGraph:
             visit(n, [])
         return order
 
+    def _cycle_message(self, cyc: list[str]) -> str:
+        """What the cycle is and the fix that works for it: every block of a cycle reads its inputs in
+        the same cycle (a hold too), and alarm edges carry no data, so only a one-cycle delay on one
+        of its data edges breaks it."""
+        names = [c[: -len("/tail")] if c.endswith("/tail") else c for c in cyc]
+        a, b = names[0], names[1]
+        fix = (f"insert a unit delay on one of its data edges, e.g. g.add('{a}_z', DelayBlock(in_dim=<size of "
+               f"{a!r}'s output>)) with "
+               f"g.data({a!r}, '{a}_z').data('{a}_z', {b!r}) in place of g.data({a!r}, {b!r}) ({b!r} then "
+               f"reads {a!r}'s value of the previous cycle)")
+        if any(isinstance(self.blocks.get(n), ControlBlock) for n in names):
+            fix += ("; if a control block only needs to know *when* to decide, replace the data edge with "
+                    "g.alarm(...) (alarm edges are read one cycle later and carry no data)")
+        return (f"the graph has a cycle of data edges: {' -> '.join(names)} (each block reads its inputs in "
+                f"the same control cycle, so none can run first); {fix}; a value the graph sends to the "
+                f"environment can also be read back from the {ACTION!r} interface (the last applied action)")
+
     def _infer_shapes(self, order, inputs, rewards, state_dim, action_dim, dtype) -> dict[str, int]:
         dims = {STATE: state_dim, REWARD: 1}
         if action_dim is not None:
@@ -260,6 +274,11 @@ class ControlGraph:
         def dim_of(src, consumer):
             if isinstance(src, tuple):
                 return dims[f"{src[1]}/chain_in"]
+            if src not in dims and src in self.blocks:   # a delay read before it runs (it closes a loop)
+                if self.blocks[src].out_dim is None:
+                    raise ShapeMismatchError(f"block {consumer!r} reads the delay block {src!r} before its input "
+                                             f"size is known (it closes a loop); declare it: DelayBlock(in_dim=...)")
+                return self.blocks[src].out_dim
             if src not in dims:
                 raise ShapeMismatchError(f"block {consumer!r} reads the {src!r} interface, whose size is unknown; "
                                          f"pass env=... or action_dim=... to compile")
@@ -314,6 +333,8 @@ class ControlGraph:
         def key(src):
             if isinstance(src, tuple):
                 return chain_in_key(src[1])
+            if src in self.blocks and self.blocks[src].delays:
+                return self.blocks[src].output_key(src)
             return {STATE: observation_key, REWARD: K.LAST_REWARD_KEY, ACTION: K.LAST_ACTION_KEY}.get(
                 src, K.out_key(src))
 

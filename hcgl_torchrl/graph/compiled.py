@@ -7,6 +7,7 @@ of ``TensorDictSequential``'s generic path is what dominates small graphs on CPU
 """
 from __future__ import annotations
 
+import weakref
 from contextlib import contextmanager
 
 import torch
@@ -127,7 +128,26 @@ class CompiledGraph(TensorDictSequential):
         if not hasattr(self, "_extractors") or self._extractors is None:
             self._extractors = {n: InducedEnvironment(self, n) for n, b in self.control_blocks().items()
                                 if b.reward_key is not None}
+            self._consumed = None
+        self._check_not_consumed(batch)
         return extract_all(self, self._extractors, batch)
+
+    def _check_not_consumed(self, batch: TensorDictBase) -> None:
+        """Successive calls take successive batches (an episode may straddle two): the same,
+        unchanged batch twice would be read as its own continuation and emit bogus transitions."""
+        probe = [batch.get(k, None) for k in (K.IS_INIT_KEY, ("next", "done"))]
+        probe += [batch.get(K.record_key(n, "in"), None) for n in self._extractors]
+        probe = [p for p in probe if p is not None]
+        prev = getattr(self, "_consumed", None)
+        # the same object (alive: a weak reference) with unchanged content; a collector that refills
+        # one buffer in place (return_same_td) gives the same object with new content
+        if (prev is not None and prev[0]() is batch and len(prev[1]) == len(probe)
+                and all(a.shape == b.shape and torch.equal(a, b) for a, b in zip(prev[1], probe))):
+            raise ValueError("induced(batch): this batch was already consumed by the previous call (each call "
+                             "continues the episodes of the call before, so the same batch twice would emit "
+                             "bogus transitions); keep the result of the first call, or call "
+                             "policy.reset_induced() first to read it again from scratch")
+        self._consumed = (weakref.ref(batch), [p.clone() for p in probe])
 
     def reset_induced(self) -> None:
         """Forget unfinished induced transitions (call when data stops being contiguous, e.g.

@@ -2,7 +2,7 @@
 import pytest
 import torch
 
-from hcgl_torchrl import (ACTION, REWARD, STATE, ControlBlock, ControlGraph, FunctionBlock, HoldBlock,
+from hcgl_torchrl import (ACTION, REWARD, STATE, ControlBlock, ControlGraph, DelayBlock, FunctionBlock, HoldBlock,
                           RewardAccumulator)
 from hcgl_torchrl.graph import (CycleError, DuplicateBlockError, EdgeError, NoActionDriverError,
                                 ShapeMismatchError, UnconnectedInputError, UnknownBlockError)
@@ -21,8 +21,36 @@ def test_cycle_outside_action_interface():
     g = ControlGraph()
     g.add("a", ident()).add("b", ident()).add("c", ident())
     g.data(STATE, "a").data("c", "a").data("a", "b").data("b", "c").data("c", ACTION)
-    with pytest.raises(CycleError, match=r"a -> b -> c -> a.*alarm edge"):
+    with pytest.raises(CycleError, match=r"a -> b -> c -> a.*DelayBlock") as err:
         g.compile(state_dim=1, action_dim=2)
+    assert "hold" not in str(err.value)  # a hold reads its input in the same cycle: no fix for a loop
+    assert "g.alarm" not in str(err.value)  # no control block in the loop: alarms are no fix either
+
+
+def test_cycle_fix_named_in_the_error_compiles():
+    """The error's suggested fix, applied literally, gives a graph that compiles."""
+    def loop(delay):
+        g = ControlGraph()
+        g.add("f", FunctionBlock(lambda x, y: x + y, split_inputs=True)).add("g", ident())
+        g.data(STATE, "f").data("g", "f").data("g", ACTION)
+        if delay:
+            g.add("f_z", DelayBlock(in_dim=1)).data("f", "f_z").data("f_z", "g")
+        else:
+            g.data("f", "g")
+        return g
+    with pytest.raises(CycleError, match=r"g\.add\('f_z', DelayBlock\(in_dim=<size of 'f'\'s output>\)\) with "
+                                         r"g\.data\('f', 'f_z'\)\.data\('f_z', 'g'\)"):
+        loop(False).compile(state_dim=1, action_dim=1)
+    # g reads last cycle's f, so it runs first; f_z stores f for the next cycle
+    assert loop(True).compile(state_dim=1, action_dim=1).order == ["g", "f", "f_z"]
+
+
+def test_cycle_through_a_control_block_mentions_alarm_edges():
+    g = ControlGraph()
+    g.add("hi", ControlBlock(lambda x: x)).add("lo", ControlBlock(lambda x: x, horizon=3))
+    g.data(STATE, "hi").data("lo", "hi").data("hi", "lo").data("lo", ACTION)
+    with pytest.raises(CycleError, match=r"replace the data edge with g\.alarm"):
+        g.compile(state_dim=1, action_dim=1)
 
 
 def test_alarm_and_action_edges_do_not_make_cycles():
@@ -103,7 +131,8 @@ def test_alarm_from_block_without_alarm():
     g = ControlGraph()
     g.add("phi", ident()).add("C", ControlBlock(lambda x: x))
     g.data(STATE, "phi").data("phi", "C").data("C", ACTION).alarm("phi", "C")
-    with pytest.raises(EdgeError, match=r"alarm edge 'phi' -> 'C': 'phi' raises no alarm"):
+    with pytest.raises(EdgeError, match=r"alarm edge 'phi' -> 'C': 'phi' raises no alarm.*"
+                                        r"FunctionBlock\(fn, alarm=predicate\)"):
         g.compile(state_dim=1, action_dim=1)
 
 

@@ -145,3 +145,23 @@ def test_reset_induced_drops_learners_unfinished_episodes(tiny_env):
     assert buf.counts().tolist() == [1] and buf.n_transitions == 3 + 1
     pol.reset_induced()
     assert buf.counts().tolist() == [1] and buf.n_transitions == 3   # only the complete episode's
+
+
+def test_induced_twice_on_the_same_batch_is_refused(tiny_env):
+    """A second call continues the first one's episodes, so the same batch again is an error;
+    after reset_induced() it is read from scratch and gives the same transitions."""
+    from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph
+
+    g = ControlGraph()
+    g.add("C", ControlBlock(lambda x: torch.ones_like(x), horizon=2)).data(STATE, "C").data("C", ACTION)
+    g.reward(REWARD, "C")
+    env = tiny_env([0.0])
+    pol = g.compile(env=env)
+    batch = pol.wrap_env(env).rollout(7, pol)
+    first = pol.induced(batch)["C"].transitions
+    with pytest.raises(ValueError, match=r"already consumed.*reset_induced\(\)"):
+        pol.induced(batch)
+    pol.reset_induced()
+    again = pol.induced(batch)["C"].transitions
+    # horizon 2 on x_t = t: transitions start at 0, 1 (episode 1 ends at 2), 3, 4 (ends at 5)
+    assert first["state"].squeeze(-1).tolist() == again["state"].squeeze(-1).tolist() == [0, 1, 3, 4]
