@@ -14,7 +14,9 @@ a transition* (a decision that does not end the block's induced episode):
   absorbing); ``terminated`` / ``truncated``: the environment episode ended (absorbing / horizon);
 * ``n_steps``: environment steps between the two decision points (``gamma^N`` of SMDP targets);
 * ``episode`` / ``step``: index of the block's induced episode (per environment) and of the
-  transition inside it; ``policy``: the carried per-episode policy state (e.g. PGPE parameters).
+  transition inside it; ``policy``: the carried per-episode policy state (e.g. PGPE parameters);
+  ``records``: what the policy recorded when it took the action (``records()`` policies, e.g. the
+  log-probability on-policy losses need), present only for such policies.
 
 Transitions that straddle two batches are completed with the next batch (the extractor keeps the
 unfinished tail).  Complete induced episodes come with their discounted return (the block's
@@ -96,6 +98,8 @@ class InducedEnvironment:
             f["dec"] = f["dec"] & ~idle[..., 0]
         for k, key in b.policy_state_keys().items():
             f[f"policy_{k}"] = batch.get(K.nxt(key))
+        for k, key in b.record_keys().items():
+            f[f"rec_{k}"] = batch.get(key)
         f["term_x"] = torch.zeros_like(f["x"])
         f["term_rew"] = torch.zeros_like(f["rew"])
         if terminal is not None:
@@ -150,6 +154,9 @@ class InducedEnvironment:
         pol = {k_[7:]: data[k_][sel] for k_ in data.keys() if k_.startswith("policy_")}
         if pol:
             trans["policy"] = TensorDict(pol, batch_size=[int(sel.sum())])
+        rec = {k_[4:]: data[k_][sel] for k_ in data.keys() if k_.startswith("rec_")}
+        if rec:
+            trans["records"] = TensorDict(rec, batch_size=[int(sel.sum())])
         transitions = TensorDict(trans, batch_size=[int(sel.sum())])
 
         # keep the tail from the earliest unfinished transition for the next batch

@@ -12,12 +12,17 @@ Per cycle and environment (all masks, no Python branches on data):
   has been terminated"); its next decision starts a new episode.  Environment absorbing states and
   the horizon end the induced episode too (the induced-environment extraction reads ``next.done``).
 * **records** for the learner: ``("hcgl", b, "in")`` (the block's state vector), ``("hcgl", b,
-  "out")``, ``("hcgl", b, "decision")`` and the carried policy state (per-episode parameters).
+  "out")``, ``("hcgl", b, "decision")``, the carried policy state (per-episode parameters) and the
+  policy's own per-cycle records ``("hcgl", b, "rec", name)`` (see below).
 
 Policies: any callable ``policy(state) -> action`` (``nn.Module`` included).  A policy that keeps
 per-episode state (black-box learners draw their parameters once per induced episode) implements
 ``carried() -> {name: Carried}``, ``begin_episode(state_dict, mask) -> state_dict`` and
-``act(x, state_dict) -> action``.
+``act(x, state_dict) -> action``.  A (stateless) policy that must report values computed when it
+acted (on-policy losses need the log-probability of the action taken) declares ``records() ->
+{name: trailing shape}`` and implements ``act_recorded(x) -> (action, {name: value})``; the block
+writes each value to ``("hcgl", b, "rec", name)`` every cycle and the induced extraction returns it
+at the decision step as ``transitions["records"][name]``.
 
 Learners: any object with ``observe(data) -> dict | None`` (see
 :mod:`hcgl_torchrl.induced`); the block calls it only in training mode and when not ``frozen``.
@@ -75,6 +80,10 @@ class ControlBlock(Block):
         self.horizon, self.absorbing, self.gamma = horizon, absorbing, float(gamma)
         self.frozen = frozen
         self._stateful = hasattr(policy, "act") and hasattr(policy, "begin_episode")
+        self._records = dict(policy.records()) if callable(getattr(policy, "records", None)) else {}
+        if self._records and (self._stateful or not callable(getattr(policy, "act_recorded", None))):
+            raise TypeError(f"ControlBlock: policy {type(policy).__name__} declares records() {sorted(self._records)} "
+                            f"but has no act_recorded(x) -> (action, records) (stateful policies cannot record)")
 
     # ------------------------------------------------------------------ wiring
     @property
@@ -98,8 +107,12 @@ class ControlBlock(Block):
         c.update({f"policy/{k}": v for k, v in self.policy_carried().items()})
         return c
 
+    def record_keys(self) -> dict[str, tuple]:
+        """The policy's per-cycle records: ``{name: ("hcgl", b, "rec", name)}``."""
+        return {k: (*K.record_key(self.name, "rec"), k) for k in self._records}
+
     def extra_out_keys(self):
-        return [K.record_key(self.name, "in"), K.record_key(self.name, "decision")]
+        return [K.record_key(self.name, "in"), K.record_key(self.name, "decision"), *self.record_keys().values()]
 
     def policy_state_keys(self) -> dict[str, tuple]:
         return {k: self.carried_key(f"policy/{k}") for k in self.policy_carried()}
@@ -150,6 +163,10 @@ class ControlBlock(Block):
             for k in st_old:
                 st[k] = self._set_carried(td, f"policy/{k}", st[k], old=st_old[k])
             action = self.policy.act(x, st)
+        elif self._records:
+            action, rec = self.policy.act_recorded(x)
+            for k, key in self.record_keys().items():
+                td.set(key, rec[k])
         else:
             action = self.policy(x)
         out = torch.where(decision, action, held)

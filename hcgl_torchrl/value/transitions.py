@@ -5,7 +5,8 @@ Read from :class:`~hcgl_torchrl.induced.InducedData` ``transitions`` ``[M]`` (se
 
 ==============================  =============================================================
 ``observation``                 block state at the decision
-``action``                      chosen index, int64 ``[M]`` (categorical action space)
+``action``                      chosen index, int64 ``[M]`` (categorical action space), or the
+                                block output ``[M, k]`` as is (``n_actions=None``: continuous)
 ``("next", "observation")``     block state at the next decision (or the terminal cycle)
 ``("next", "reward")``          the block's reward edge over the transition ``[M, 1]``
 ``("next", "terminated")``      no bootstrap: environment ``terminated``, or ``local_terminal``
@@ -62,24 +63,28 @@ class ReplayKeys:
     run: str = "run"
 
 
-def to_replay(tr: TensorDictBase, n_actions: int, target: str = "smdp", local_terminal: str = "absorbing",
+def to_replay(tr: TensorDictBase, n_actions: int | None, target: str = "smdp", local_terminal: str = "absorbing",
               dtype: torch.dtype | None = None, ik: InducedKeys = InducedKeys(),
               rk: ReplayKeys = ReplayKeys()) -> TensorDictBase:
     """Convert induced transitions ``[M]`` to replay rows ``[M]`` (see the module docstring); floating
-    fields are cast to ``dtype`` (the network's) when given."""
+    fields are cast to ``dtype`` (the network's) when given; ``n_actions=None`` keeps the action
+    vector (continuous actions, cast to ``dtype``)."""
     if target not in TARGETS:
         raise ValueError(f"target must be one of {TARGETS}, got {target!r}")
     if local_terminal not in LOCAL_TERMINAL:
         raise ValueError(f"local_terminal must be one of {LOCAL_TERMINAL}, got {local_terminal!r}")
     M = tr.batch_size[0]
     a = tr.get(ik.action).reshape(M, -1)
-    if a.shape[-1] != 1:
+    dtype = dtype or tr.get(ik.reward).dtype
+    if n_actions is None:
+        a = a.to(dtype)
+    elif a.shape[-1] != 1:
         raise ValueError(f"value learners need a discrete block output (one action index); got actions of shape "
                          f"{list(tr.get(ik.action).shape)}")
-    a = a[:, 0].round().long()
-    if M and (int(a.min()) < 0 or int(a.max()) >= n_actions):
-        raise ValueError(f"action indices must lie in [0, {n_actions}); got {int(a.min())}..{int(a.max())}")
-    dtype = dtype or tr.get(ik.reward).dtype
+    else:
+        a = a[:, 0].round().long()
+        if M and (int(a.min()) < 0 or int(a.max()) >= n_actions):
+            raise ValueError(f"action indices must lie in [0, {n_actions}); got {int(a.min())}..{int(a.max())}")
     col = lambda k: tr.get(k).reshape(M, 1)  # noqa: E731
     term, trunc, local = col(ik.terminated).bool(), col(ik.truncated).bool(), col(ik.local_terminal).bool()
     absorbing = term | local if local_terminal == "absorbing" else term
