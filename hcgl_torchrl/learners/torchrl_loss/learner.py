@@ -13,8 +13,8 @@ block's learner sees only its induced environment).
    ``gamma ** n_steps`` through TorchRL's TD(0) estimator (``steps_to_next_obs``); **on-policy**
    losses (``PPOLoss``/``ClipPPOLoss``/``A2CLoss``/``ReinforceLoss``) from the block's transitions
    since the last update, ``frames_per_update`` per run laid out ``[R, n]`` in time order, the
-   advantage from TorchRL's GAE (a fixed per-decision ``gamma``: GAE takes no step count), the
-   log-probability recorded by the policy when it acted;
+   advantage from TorchRL's GAE (which also raises ``gamma`` to ``steps_to_next_obs``; lambda
+   weighs decisions), the log-probability recorded by the policy when it acted;
 4. steps the optimiser and the target updater (``("soft", eps)`` -> ``SoftUpdate``, ``("hard", N)``
    -> ``HardUpdate`` every ``N`` gradient steps);
 5. runs every random draw of the update inside an owned RNG (:class:`~.policy.OwnedRNG`), the
@@ -59,8 +59,9 @@ class LossLearner:
         max_size: off-policy: replay capacity per run.
         updates_per_decision: off-policy: gradient steps per new decision (mean over runs).
         target_update: ``("soft", eps)``, ``("hard", N)`` or ``None``.
-        gamma: discount per environment step (off-policy, ``smdp``) or per decision.
-        smdp: off-policy: discount ``gamma ** n_steps`` (TD(0) estimator); ``False``: fixed ``gamma``.
+        gamma: discount per environment step (``smdp``) or per decision.
+        smdp: discount ``gamma ** n_steps`` (TorchRL TD(0)/TD(1)/TD(lambda)/GAE read ``steps_to_next_obs``);
+            ``False``: a fixed ``gamma`` per decision.
         local_terminal: ``"absorbing"`` (a local episode end stops bootstrapping) or ``"truncation"``.
         value_estimator: ``None`` keeps the loss's; default TD(0) off-policy, GAE on-policy.
         gae_lambda / frames_per_update / epochs: on-policy: GAE lambda, transitions per run per
