@@ -16,7 +16,7 @@ ensemble, e.g. SAC's two Q-networks) and, when it has one, ``target_<name>_param
 
 Refused, with an error naming the layer: any other layer that owns parameters (convolutions,
 normalisation, recurrent cells, lazy layers) and any parameter of the loss outside its networks
-(SAC's learned ``log_alpha``: one scalar shared by every run).  Buffers of the networks stay
+(SAC's learned ``log_alpha``: one scalar shared by every run) when ``R > 1``.  Buffers of the networks stay
 shared (constants such as bounds).  Gradients are per run only if the loss reduces over the batch
 with a mean (TorchRL's default ``reduction="mean"``): the learner multiplies the loss by ``R``.
 """
@@ -119,7 +119,7 @@ def stack_loss_networks(loss: nn.Module, n_runs: int, seed: int = 0) -> dict[str
                             f"entries); pass a torchrl.objectives.LossModule built from its networks")
     net_params = {id(p) for n in names for p in getattr(loss, n + "_params").values(True, True)}
     stray = [n for n, p in loss.named_parameters() if id(p) not in net_params]
-    if stray:
+    if stray and n_runs > 1:
         raise StackingError(
             f"LossLearner: {type(loss).__name__} has parameters outside its networks {stray}, which one loss "
             f"would share across all {n_runs} runs; fix them (SACLoss: fixed_alpha=True, alpha_init=...) or use "

@@ -46,3 +46,8 @@ def test_layer_that_cannot_be_stacked_is_named():
     trunk = nn.Sequential(nn.Linear(3, 8), nn.LayerNorm(8), nn.Linear(8, 2))
     with pytest.raises(StackingError, match=r"actor_network\.module\.0\.module\.0\.1 \(LayerNorm"):
         LossLearner(_sac(trunk=trunk, fixed_alpha=True), n_runs=2)
+
+
+def test_learned_alpha_is_kept_for_one_run():
+    L = LossLearner(_sac(), n_runs=1)
+    assert any(p is L.loss_module.log_alpha for g in L.optimizer.param_groups for p in g["params"])
