@@ -41,15 +41,18 @@ def make_env(batch_size=(2, 4), seed=0):
     return env
 
 
-def make_agent(runs, seed=0):
-    dqn = DQNLearner(3, len(TARGETS), n_runs=runs, hidden=(64, 64), lr=1e-3, batch_size=64, initial_size=200,
-                     target_update=100, double=True, gamma=0.99, seed=seed,
-                     exploration=EpsilonGreedyModule(0.1, n_runs=runs, seed=seed + 1))
-    tracker = GaussianPolicy(2, 1, std=0.5, n_runs=runs, seed=seed + 2)
+def high_level(runs, seed=0):
+    """C_H's learner: Double DQN over the five targets, epsilon-greedy (its policy is dqn.policy)."""
+    return DQNLearner(3, len(TARGETS), n_runs=runs, hidden=(64, 64), lr=1e-3, batch_size=64, initial_size=200,
+                      target_update=100, double=True, gamma=0.99, seed=seed,
+                      exploration=EpsilonGreedyModule(0.1, n_runs=runs, seed=seed + 1))
+
+
+def pendulum_graph(dqn, low_policy, low_learner):
     g = ControlGraph()
     g.add("C_H", ControlBlock(dqn.policy, learner=dqn))
     g.add("e", FunctionBlock(tracking_error, split_inputs=True))
-    g.add("C_L", ControlBlock(tracker, learner=GPOMDP(tracker, n_episodes=10, step=AdaptiveStep(1e-2)), horizon=10))
+    g.add("C_L", ControlBlock(low_policy, learner=low_learner, horizon=10))
     g.add("R_L", FunctionBlock(lambda e: -(e[..., :1] ** 2 + 0.1 * e[..., 1:] ** 2)))
     g.add("R_H", RewardAccumulator("discounted", 0.99))
     g.data(STATE, "C_H").data(STATE, "e").data("C_H", "e").data("e", "C_L").data("C_L", ACTION)
@@ -58,8 +61,14 @@ def make_agent(runs, seed=0):
     return g
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def make_agent(runs, seed=0):
+    """C_L: a linear Gaussian tracker u ~ N(W' e, 0.5^2), learnt by GPOMDP every 10 induced episodes."""
+    tracker = GaussianPolicy(2, 1, std=0.5, n_runs=runs, seed=seed + 2)
+    return pendulum_graph(high_level(runs, seed), tracker, GPOMDP(tracker, n_episodes=10, step=AdaptiveStep(1e-2)))
+
+
+def main(argv=None, agent_factory=make_agent, description=__doc__):
+    p = argparse.ArgumentParser(description=description.splitlines()[0])
     p.add_argument("--runs", type=int, default=2)
     p.add_argument("--envs", type=int, default=4, help="environments per run")
     p.add_argument("--epochs", type=int, default=10)
@@ -69,7 +78,7 @@ def main(argv=None):
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     env = make_env((a.runs, a.envs), a.seed)
-    agent = make_agent(a.runs, a.seed).compile(env=env, runs=a.runs)
+    agent = agent_factory(a.runs, a.seed).compile(env=env, runs=a.runs)
     trainer = Trainer(env, agent, train_episodes=a.train_episodes, eval_episodes=a.eval_episodes, gamma=0.99)
     history = [trainer.evaluate(0)] + [trainer.train_epoch(k) for k in range(1, a.epochs + 1)]
     for res in history:
