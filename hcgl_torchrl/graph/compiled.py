@@ -132,6 +132,13 @@ class CompiledGraph(TensorDictSequential):
         self._check_not_consumed(batch)
         return extract_all(self, self._extractors, batch)
 
+    def __getstate__(self):
+        # the weak reference to the last consumed batch does not pickle (checkpoints pickle the agent);
+        # a resumed run never sees that batch again
+        state = self.__dict__.copy()
+        state.pop("_consumed", None)
+        return state
+
     def _check_not_consumed(self, batch: TensorDictBase) -> None:
         """Successive calls take successive batches (an episode may straddle two): the same,
         unchanged batch twice would be read as its own continuation and emit bogus transitions."""

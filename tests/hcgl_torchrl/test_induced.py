@@ -165,3 +165,26 @@ def test_induced_twice_on_the_same_batch_is_refused(tiny_env):
     again = pol.induced(batch)["C"].transitions
     # horizon 2 on x_t = t: transitions start at 0, 1 (episode 1 ends at 2), 3, 4 (ends at 5)
     assert first["state"].squeeze(-1).tolist() == again["state"].squeeze(-1).tolist() == [0, 1, 3, 4]
+
+
+def test_graph_pickles_after_induced(tiny_env, tmp_path):
+    """Checkpoints pickle the agent mid-run: the record of the last consumed batch must not break it,
+    and the pending (unfinished) transitions must survive the round trip."""
+    import cloudpickle
+
+    from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph
+
+    g = ControlGraph()
+    g.add("C", ControlBlock(lambda x: torch.ones_like(x), horizon=3)).data(STATE, "C").data("C", ACTION)
+    g.reward(REWARD, "C")
+    env = tiny_env([0.0])
+    pol = g.compile(env=env)
+    tenv = pol.wrap_env(env)
+    batch = tenv.rollout(8, pol, break_when_any_done=False)
+    pol.induced(batch[..., :4])
+    torch.save(pol, tmp_path / "g.pt", pickle_module=cloudpickle)
+    back = torch.load(tmp_path / "g.pt", weights_only=False)
+    # horizon 3 on x_t = t: transitions start at 0, 1, 2 (ends at 3), 4, 5, 6 (ends at 7); the first
+    # call emitted 0, 1, 2; the rest comes from the second half, in the original and in the copy
+    for p in (pol, back):
+        assert p.induced(batch[..., 4:])["C"].transitions["state"].squeeze(-1).tolist() == [4, 5, 6]
