@@ -1,5 +1,6 @@
-# hcgl_torchrl: every experiment is `python train.py +exp=<name>`; any field below can be overridden
-# on the command line (`runs=5 trainer.epochs=3`).
+# hcgl_torchrl: every experiment is `python train.py +exp=<name>` (or, from a folder of your own,
+# `python -m hcgl_torchrl.train --config-dir ./conf +exp=<name>`, docs/train.md); any field below can
+# be overridden on the command line (`runs=5 trainer.epochs=3`).
 defaults:
   - env: ship_steering_small
   - agent: ship_steering_fixed
@@ -7,14 +8,20 @@ defaults:
   - logger: csv
   - _self_
 
-# Name of the experiment: the exp/ files set it; names the output folder.
-exp: default
+# Name of the experiment: the exp/ files set it; names the output folder (outputs/<name>/...).
+name: default
 # Seed of every generator (envs, policies, learners): the same seed gives the same result.
 seed: 0
 # R: independent runs in one process (replicas of the whole agent, each with its own parameters and data).
 runs: 4
 # E: parallel environments per run.
 envs_per_run: 10
+# Discount of J (the evaluation return): null takes the env's `gamma` attribute; a number in (0, 1]
+# overrides it (needed for an env without one, e.g. a gymnasium env).
+gamma: null
+# The env key(s) the graph's STATE interface reads: one key, a nested key written with dots
+# (`agent.pos` is the tensordict key ("agent", "pos")), or a list of keys ([pixels, agent.pos]).
+observation_key: observation
 # Floating dtype of the simulation: null keeps the env's default (float64 for ship steering).
 dtype: null
 # torch intra-op threads; 1 is fastest for element-wise work on a few thousand envs on 2 cores.
@@ -44,9 +51,9 @@ trainer:
 
 hydra:
   run:
-    dir: outputs/${exp}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: multirun/${exp}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: multirun/${name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
   job:
     chdir: false

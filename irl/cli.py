@@ -1,6 +1,6 @@
 """Recover reward weights from your own demonstrations.
 
-    python -m irl.cli --data outputs/<exp>/<run>/transitions --features conf/irl/features/nls_rbf.yaml \\
+    python -m irl.cli --data outputs/<name>/<run>/transitions --features conf/irl/features/nls_rbf.yaml \\
         --gamma 0.95 [--method some_irl_hessian] [--phase1 map] [--pca 0.99] [--out DIR]
 
 ``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``); ``--features`` a

@@ -1,4 +1,4 @@
-"""train.py: every config composes and instantiates, smoke runs write their files, resume is exact,
+"""train.py (the shim over hcgl_torchrl.train): every config composes and instantiates, smoke runs write their files, resume is exact,
 bad input gives one-line errors."""
 import csv
 import json
@@ -48,7 +48,7 @@ def test_smoke_run_writes_outputs(exp, tmp_path):
     assert {"run", "epoch", "J", "L"} <= set(rows[0])
     assert sorted({(r["run"], r["epoch"]) for r in rows}) == [("0", "0"), ("0", "1"), ("1", "0"), ("1", "1")]
     summ = json.loads((tmp_path / "summary.json").read_text())
-    assert {"exp", "runs", "epochs", "final", "wall_s", "cpu_s", "env_steps", "env_steps_per_s"} <= set(summ)
+    assert {"name", "runs", "gamma", "epochs", "final", "wall_s", "cpu_s", "env_steps", "env_steps_per_s"} <= set(summ)
     assert summ["cpu_s"] > 0
     assert set(summ["final"]) == {"J_mean", "J_std", "L_mean", "L_std"} and summ == s
     # the saved transitions load back as a replay buffer
@@ -62,7 +62,8 @@ def test_smoke_run_writes_outputs(exp, tmp_path):
 @pytest.mark.parametrize("override,key", [
     ("trainer.train_episodes=-5", "trainer.train_episodes"), ("runs=0", "runs"),
     ("trainer.eval_episodes=0", "trainer.eval_episodes"), ("dtype=float16", "dtype"),
-    ("trainer.synchronous=maybe", "trainer.synchronous"),
+    ("trainer.synchronous=maybe", "trainer.synchronous"), ("name=''", "name"), ("gamma=1.5", "gamma"),
+    ("gamma=0", "gamma"), ("observation_key=[]", "observation_key"), ("observation_key=[[a,b]]", "observation_key"),
 ])
 def test_impossible_values(override, key, tmp_path):
     with pytest.raises(ValueError, match=rf"config key `{key}` = .* is not allowed: expected"):

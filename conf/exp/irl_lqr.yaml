@@ -4,4 +4,4 @@
 # figures into the run directory.  Tiny run: irl.counts=[10,20] irl.repetitions=2 irl.dims=[2].
 defaults:
   - /irl: lqr
-exp: irl_lqr
+name: irl_lqr

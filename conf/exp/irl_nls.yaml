@@ -3,4 +3,4 @@
 # reward features.  Tiny run: irl.counts=[20] irl.repetitions=2 irl.imitator.n=[9,9] irl.imitator.rollouts=2.
 defaults:
   - /irl: nls
-exp: irl_nls
+name: irl_nls

@@ -5,4 +5,4 @@
 # irl.rbf_variant.methods=[some_irl] irl.expert.policy_rbf=[2,2,2,1]
 defaults:
   - /irl: ship
-exp: irl_ship
+name: irl_ship

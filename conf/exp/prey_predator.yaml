@@ -5,7 +5,7 @@ defaults:
   - /high: dqn
   - override /env: prey_predator
   - override /agent: prey_predator_hcgl
-exp: prey_predator_${high.name}
+name: prey_predator_${high.name}
 runs: 1
 envs_per_run: 100
 # Two intra-op threads: C_H's 500x300x300 gradient products then run on both cores (about 13

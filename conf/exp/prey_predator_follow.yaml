@@ -3,7 +3,7 @@
 defaults:
   - override /env: prey_predator
   - override /agent: prey_predator_follow
-exp: prey_predator_follow
+name: prey_predator_follow
 runs: 1
 envs_per_run: 100
 trainer:

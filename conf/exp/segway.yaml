@@ -6,7 +6,7 @@ defaults:
   - /pair: rwr_rwr
   - override /env: segway
   - override /agent: segway_hcgl
-exp: segway_${agent.high.learner}_${agent.low.learner}
+name: segway_${agent.high.learner}_${agent.low.learner}
 runs: 10
 # 25 envs per run on SegwayPaddedEnv (conf/env/segway.yaml): every episode lasts the horizon (a
 # fall is followed by a zero-reward absorbing state), so each run's 25 envs run synchronous waves

@@ -5,7 +5,7 @@ defaults:
   - override /env: segway
   - override /agent: segway_flat
   - override /learner: rwr
-exp: segway_flat_${learner.name}
+name: segway_flat_${learner.name}
 runs: 10
 # 25 envs per run on SegwayPaddedEnv (conf/env/segway.yaml): every episode lasts the horizon (a
 # fall is followed by a zero-reward absorbing state), so each run's 25 envs run synchronous waves

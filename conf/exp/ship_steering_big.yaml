@@ -4,7 +4,7 @@
 defaults:
   - override /env: ship_steering_big
   - override /agent: ship_steering_big_hcgl
-exp: ship_steering_big
+name: ship_steering_big
 runs: 5
 # 50 environments per run (until 2026-12-17: 200).  With E environments a run's learners fit on
 # episodes drawn with parameters several updates old (about E / 20 of C_H's updates on this field),

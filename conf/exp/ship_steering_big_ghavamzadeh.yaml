@@ -4,7 +4,7 @@
 defaults:
   - override /env: ship_steering_big
   - override /agent: ship_steering_big_ghavamzadeh
-exp: ship_steering_big_ghavamzadeh
+name: ship_steering_big_ghavamzadeh
 runs: 5
 # 50 environments per run (until 2026-12-17: 200), as the HCGL experiment: with E environments a
 # run's learners fit on episodes drawn with parameters several updates old.  This agent learns faster

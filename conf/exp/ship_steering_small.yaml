@@ -3,7 +3,7 @@
 defaults:
   - override /env: ship_steering_small
   - override /agent: ship_steering_hcgl
-exp: ship_steering_small
+name: ship_steering_small
 runs: 20
 envs_per_run: 20
 trainer:

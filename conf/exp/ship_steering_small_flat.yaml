@@ -3,7 +3,7 @@
 defaults:
   - override /env: ship_steering_small
   - override /agent: ship_steering_flat
-exp: ship_steering_small_flat_${learner.name}
+name: ship_steering_small_flat_${learner.name}
 runs: 20
 envs_per_run: 20
 trainer:

@@ -3,7 +3,7 @@
 defaults:
   - override /env: ship_steering_small
   - override /agent: ship_steering_fixed
-exp: smoke
+name: smoke
 runs: 2
 envs_per_run: 4
 trainer:

@@ -41,6 +41,14 @@ def read_curve(run_dir, metric: str = "J"):
     return epochs, mean, half
 
 
+def _label(d) -> str:
+    """The experiment's name from the run directory's ``summary.json`` (older run directories call
+    it ``exp``), else the directory."""
+    f = Path(d) / "summary.json"
+    s = json.loads(f.read_text()) if f.is_file() else {}
+    return str(s.get("name", s.get("exp", d)))
+
+
 def overlay(run_dirs, out, metric="J", labels=None, title=None):
     import matplotlib
 
@@ -50,8 +58,7 @@ def overlay(run_dirs, out, metric="J", labels=None, title=None):
     fig, ax = plt.subplots(figsize=(6, 3.8))
     for i, d in enumerate(run_dirs):
         epochs, mean, half = read_curve(d, metric)
-        label = labels[i] if labels else json.loads((Path(d) / "summary.json").read_text()).get("exp", str(d)) \
-            if (Path(d) / "summary.json").is_file() else str(d)
+        label = labels[i] if labels else _label(d)
         ax.plot(epochs, mean, label=label, lw=1.5)
         ax.fill_between(epochs, [m - h for m, h in zip(mean, half)], [m + h for m, h in zip(mean, half)], alpha=0.2)
     ax.set_xlabel("epoch")

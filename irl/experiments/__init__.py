@@ -52,7 +52,7 @@ def run(cfg, run_dir, log=print) -> dict:
             from .nls import run_nls as runner
         results, figures = runner(c, seed, log)
     wall = time.perf_counter() - t0
-    summary = {"exp": cfg.get("exp", f"irl_{c['experiment']}"), "experiment": c["experiment"], "seed": seed,
+    summary = {"name": cfg.get("name", f"irl_{c['experiment']}"), "experiment": c["experiment"], "seed": seed,
                "repetitions": c["repetitions"], "counts": c["counts"], "methods": c["methods"],
                "wall_s": round(wall, 2), "results": results, "settings": c}
     out = RunDir(Path(run_dir))
@@ -69,7 +69,7 @@ def run(cfg, run_dir, log=print) -> dict:
 
 def report(summary: dict) -> str:
     """A plain-text table of the mean error per method and count."""
-    lines = [f"{summary['exp']}: {summary['repetitions']} repetitions per count, {summary['wall_s']:.1f} s"]
+    lines = [f"{summary['name']}: {summary['repetitions']} repetitions per count, {summary['wall_s']:.1f} s"]
     counts = summary["counts"]
     if summary["experiment"] == "lqr":
         tables = [(f"{tag} ||omega - omega*||", p["mean_error"]) for tag, p in summary["results"]["problems"].items()]

@@ -33,7 +33,7 @@ def test_composes_validates_and_runs_tiny(exp, tmp_path):
     s = run_train([f"+exp={exp}", *TINY[exp]], tmp_path)
     saved = json.loads((tmp_path / "summary.json").read_text())
     assert saved == json.loads(json.dumps(s))
-    assert {"exp", "experiment", "seed", "repetitions", "counts", "methods", "wall_s", "results", "settings"} <= set(s)
+    assert {"name", "experiment", "seed", "repetitions", "counts", "methods", "wall_s", "results", "settings"} <= set(s)
     assert (tmp_path / "config.yaml").is_file() and len(list(tmp_path.glob("*.png"))) >= 2
     again = run_train([f"+exp={exp}", *TINY[exp]], tmp_path / "again")      # seeded: the same numbers
     assert _means(again) == pytest.approx(_means(s), rel=1e-9, abs=1e-12)   # (solver round-off aside)

@@ -163,7 +163,7 @@ def _cfg(overrides):
 @pytest.mark.parametrize("high,double", [("dqn", False), ("ddqn", True)])
 def test_configs(high, double):
     cfg = _cfg(["+exp=prey_predator", f"high={high}", "runs=2"])
-    assert cfg.exp == f"prey_predator_{high}" and cfg.high.double is double
+    assert cfg.name == f"prey_predator_{high}" and cfg.high.double is double
     assert (cfg.trainer.epochs, cfg.trainer.train_episodes, cfg.trainer.eval_episodes) == (50, 1000, 500)
     assert cfg.threads == 2                             # C_H's products on both cores (the 60-minute run)
     g = instantiate(cfg.agent, runs=2, seed=1, _convert_="all")

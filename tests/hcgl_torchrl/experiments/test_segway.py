@@ -207,7 +207,7 @@ def test_every_segway_choice_runs_one_tiny_epoch(overrides, exp, high, low, tmp_
 
     cfg = _cfg([*overrides, "runs=2", "envs_per_run=2", "trainer.epochs=1", "trainer.train_episodes=2",
                 "trainer.eval_episodes=2", "progress=false"])
-    assert cfg.exp == exp
+    assert cfg.name == exp
     env, agent = train.build(cfg)
     if low is None:
         assert type(agent.block("C").learner).__name__ == high and cfg.agent.sigma == 2.0
@@ -218,7 +218,7 @@ def test_every_segway_choice_runs_one_tiny_epoch(overrides, exp, high, low, tmp_
         assert float(agent.block("C_H").policy.distribution.std().max()) == pytest.approx(0.02)
         assert float(agent.block("C_L").policy.distribution.std().max()) == pytest.approx(2.0)
     s = train.run(cfg, tmp_path)
-    assert s["exp"] == exp and s["epochs"] == 1 and (tmp_path / "graph.mmd").exists()
+    assert s["name"] == exp and s["epochs"] == 1 and (tmp_path / "graph.mmd").exists()
 
 
 def test_evaluate_first_episodes_takes_each_envs_first_episode():

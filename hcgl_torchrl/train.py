@@ -1,0 +1,352 @@
+"""Every experiment, from the repository or from a project folder of your own (docs/train.md).
+
+    python train.py +exp=<name> [overrides]                                # in the repository
+    python -m hcgl_torchrl.train --config-dir ./conf +exp=<name> [overrides]  # in your folder
+    hcgl-train --config-dir ./conf +exp=<name> [overrides]                 # the same, console script
+
+Hydra composes the repository's ``conf/config.yaml`` (every key has a comment) with
+``conf/exp/<name>.yaml``; ``--config-dir`` adds a folder of your own whose groups (``exp/``,
+``env/``, ``agent/``...) are searched too, and the current folder is on ``sys.path`` so that
+``_target_: mymodule.make_env`` imports your module.
+
+The env contract (:func:`make_env`): ``cfg.env`` is called as ``factory(batch_size=[runs,
+envs_per_run], seed=seed[, dtype=...], **its keys)`` and returns a TorchRL ``EnvBase`` of batch size
+``[runs, envs_per_run]`` (or ``[runs * envs_per_run]``, or ``[]`` when both are 1, where the
+graph's run mapping takes them); J's discount is ``cfg.gamma`` or else the env's ``gamma``
+attribute. ``cfg.agent`` is called as ``factory(runs=runs, seed=seed + 1, **its keys)`` and returns
+a ``ControlGraph``. Each breach stops with a one-line error before the training starts.
+
+Outputs go to Hydra's run directory (``outputs/<name>/<timestamp>/``): ``metrics.csv`` (run, epoch,
+J, L, learner statistics), ``summary.json``, ``J.png`` / ``L.png``, ``graph.mmd`` / ``graph.dot``,
+``checkpoints/``, ``transitions/`` (the last evaluation epoch as a TensorDict replay buffer) and the
+TorchRL logger's files under ``logs/``.  ``resume=<run dir>`` continues a run from its last
+checkpoint in that directory; the result equals an uninterrupted run with the same seed.
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+import os
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
+from hydra.utils import instantiate
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from hcgl_torchrl.runtime.outputs import RunDir
+from hcgl_torchrl.runtime.trainer import Trainer
+
+#: The repository's ``conf/`` (next to the package in a checkout, as ``pip install -e .`` leaves it).
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+__all__ = ["CONF_DIR", "check_config", "observation_key", "env_gamma", "make_env", "build", "run", "main", "cli"]
+
+
+def check_config(cfg: DictConfig) -> None:
+    """One-line errors naming the key and the allowed values."""
+    def need(key, ok, allowed):
+        val = OmegaConf.select(cfg, key)
+        if not ok(val):
+            raise ValueError(f"config key `{key}` = {val!r} is not allowed: expected {allowed}")
+
+    is_int = lambda v: isinstance(v, int) and not isinstance(v, bool)  # noqa: E731
+    is_key = lambda v: isinstance(v, str) and v != ""  # noqa: E731
+    need("name", is_key, "a non-empty string (the experiment's name; conf/exp/*.yaml set it)")
+    need("runs", lambda v: is_int(v) and v > 0, "a positive int (the number of runs R)")
+    need("envs_per_run", lambda v: is_int(v) and v > 0, "a positive int (environments per run E)")
+    need("seed", is_int, "an int")
+    need("threads", lambda v: is_int(v) and v > 0, "a positive int")
+    need("gamma", lambda v: v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v <= 1),
+         "null (the env's `gamma`) or a discount in (0, 1]")
+    need("observation_key", lambda v: is_key(v) or (isinstance(v, ListConfig) and len(v) > 0 and all(map(is_key, v))),
+         "a key (`observation`, nested as `agent.pos`) or a non-empty list of keys")
+    need("trainer.epochs", lambda v: is_int(v) and v >= 0, "an int >= 0")
+    need("trainer.train_episodes", lambda v: is_int(v) and v >= 0, "an int >= 0")
+    need("trainer.eval_episodes", lambda v: is_int(v) and v > 0, "a positive int")
+    need("trainer.steps_per_batch", lambda v: is_int(v) and v > 0, "a positive int")
+    need("trainer.synchronous", lambda v: v is None or isinstance(v, bool), "true or false")  # None: a run dir from before it
+    need("dtype", lambda v: v in (None, "float32", "float64"), "null, float32 or float64")
+    need("logger.backend", lambda v: v in ("csv", "wandb"), "csv or wandb (logger=csv|wandb)")
+
+
+def observation_key(value):
+    """The config's ``observation_key`` as tensordict key(s): ``"observation"`` stays a string, a
+    dotted ``"agent.pos"`` is the nested key ``("agent", "pos")``, and a list is several keys (each
+    written the same way), e.g. ``[pixels, agent.pos]``."""
+    one = lambda k: tuple(k.split(".")) if "." in k else k  # noqa: E731
+    if isinstance(value, str):
+        return one(value)
+    return [one(k) for k in value]
+
+
+def env_gamma(env) -> float | None:
+    """The env's ``gamma`` attribute, or None when it has none.
+
+    Looked up without ``getattr``'s fallbacks: TorchRL's batched envs forward unknown attributes to
+    their workers and recurse without end on a missing one; a ``TransformedEnv`` is searched down
+    its ``base_env``."""
+    from torchrl.envs import TransformedEnv
+
+    while env is not None:
+        if inspect.getattr_static(env, "gamma", None) is not None:
+            return float(env.gamma)
+        env = env.base_env if isinstance(env, TransformedEnv) else None
+    return None
+
+
+def _locate(target: str):
+    """The object ``a.b.name`` names, imported as Hydra's ``_target_`` is, but raising the bare
+    import error (the module, or the attribute, that is missing)."""
+    parts = target.split(".")
+    for i in range(len(parts) - 1, 0, -1):
+        mod = ".".join(parts[:i])
+        try:
+            obj = importlib.import_module(mod)
+        except ModuleNotFoundError as e:
+            if e.name and (mod == e.name or mod.startswith(e.name + ".")):
+                continue                    # not a module: a shorter prefix may be
+            raise                           # the module exists; an import inside it failed
+        for a in parts[i:]:
+            obj = getattr(obj, a)
+        return obj
+    raise ModuleNotFoundError(f"No module named {parts[0]!r}")
+
+
+def _factory(cfg: DictConfig, group: str, passed: dict):
+    """Import ``cfg.<group>._target_`` and check that it accepts the keyword arguments train passes
+    and the group's own keys; returns the target's name and the call as text (for errors)."""
+    target = OmegaConf.select(cfg, f"{group}._target_")
+    if not isinstance(target, str):
+        raise ValueError(f"config group `{group}` has no `_target_`: set `{group}: {{_target_: "
+                         f"mymodule.make_{group}}}` in your exp file or pick one with `{group}=<name>`")
+    try:
+        fn = _locate(target)
+    except ModuleNotFoundError as e:
+        raise ValueError(f"`{group}._target_` = {target!r} cannot be imported ({e}); run from the folder that holds "
+                         f"its module (python -m puts it on sys.path) or add that folder to PYTHONPATH") from None
+    except AttributeError as e:
+        raise ValueError(f"`{group}._target_` = {target!r} cannot be imported ({e}): check the name") from None
+    own = [k for k in cfg[group] if not str(k).startswith("_")]
+    call = ", ".join([f"{k}={v}" for k, v in passed.items()] + [f"{k}=..." for k in own])
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):     # builtins without a signature: the call itself will tell
+        return target, call
+    if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        missing = [k for k in [*passed, *own] if k not in params or params[k].kind is params[k].POSITIONAL_ONLY]
+        if missing:
+            raise ValueError(f"{group} factory `{target}` does not accept {', '.join(map(repr, missing))}: train calls "
+                             f"it as {target}({call}); add the parameters (or **kwargs), or drop the key (keys of the "
+                             f"default `{group}` are dropped by `- override /{group}: null` in the exp file's defaults)")
+    return target, call
+
+
+def _instantiate(cfg, group, target, call, **kwargs):
+    try:
+        return instantiate(cfg[group], **kwargs)
+    except InstantiationException as e:
+        if isinstance(e.__cause__, TypeError):
+            raise ValueError(f"{group} factory `{target}` raised TypeError when called as {target}({call}): "
+                             f"{e.__cause__}") from e.__cause__
+        raise
+
+
+def make_env(cfg: DictConfig):
+    """Build ``cfg.env`` under the env contract (module docstring) and check what it returned."""
+    from torchrl.envs import EnvBase
+
+    R, E = cfg.runs, cfg.envs_per_run
+    dtype = {None: None, "float32": torch.float32, "float64": torch.float64}[cfg.dtype]
+    kwargs = {"batch_size": [R, E], "seed": cfg.seed, **({"dtype": dtype} if dtype is not None else {})}
+    target, call = _factory(cfg, "env", kwargs)
+    env = _instantiate(cfg, "env", target, call, **kwargs)
+    if not isinstance(env, EnvBase):
+        raise ValueError(f"env factory `{target}` returned a {type(env).__name__}, not a TorchRL EnvBase: wrap a "
+                         f"gymnasium env as torchrl.envs.GymWrapper(env) (or build it with torchrl.envs.GymEnv)")
+    bs = list(env.batch_size)
+    if bs not in ([R, E], [R * E]) and not (bs == [] and R * E == 1):
+        raise ValueError(f"env factory `{target}` returned batch size {bs}; train needs [runs, envs_per_run] = "
+                         f"[{R}, {E}] or [runs * envs_per_run] = [{R * E}]{' or []' if R * E == 1 else ''}: build it "
+                         f"with the `batch_size` train passes, or set runs= / envs_per_run= to match it")
+    try:                                # the graph's mapping of runs onto an env (docs/graph.md)
+        from hcgl_torchrl.graph.runs import as_runs_env
+    except ModuleNotFoundError as e:
+        if e.name != "hcgl_torchrl.graph.runs":
+            raise
+        as_runs_env = None
+    if as_runs_env is not None:
+        env = as_runs_env(env, R)
+    elif bs != [R, E]:
+        raise ValueError(f"env factory `{target}` returned batch size {bs}; this version needs exactly [runs, "
+                         f"envs_per_run] = [{R}, {E}]: build it with the `batch_size` train passes")
+    return env
+
+
+def _gamma(cfg, env) -> float:
+    g = cfg.get("gamma")
+    g = env_gamma(env) if g is None else float(g)
+    if g is None:
+        raise ValueError(f"J needs a discount and the env ({type(env).__name__}) has no `gamma` attribute: set "
+                         f"gamma=<discount> in the config or give the env a `gamma` attribute")
+    return g
+
+
+def _check_observation_keys(env, keys) -> None:
+    have = list(env.observation_spec.keys(True, True))
+    for k in keys if isinstance(keys, list) else [keys]:
+        if k not in have:
+            raise ValueError(f"config key `observation_key` = {k!r} is not an observation of the env; it has "
+                             f"{have} (nested keys are written `a.b`)")
+
+
+def build(cfg: DictConfig):
+    """The env and the compiled agent of ``cfg``; every contract check runs before the agent is built."""
+    env = make_env(cfg)
+    _gamma(cfg, env)
+    okey = observation_key(cfg.get("observation_key", "observation"))
+    _check_observation_keys(env, okey)
+    target, call = _factory(cfg, "agent", {"runs": cfg.runs, "seed": cfg.seed + 1})
+    graph = _instantiate(cfg, "agent", target, call, runs=cfg.runs, seed=cfg.seed + 1, _convert_="all")
+    if not callable(getattr(graph, "compile", None)):
+        raise ValueError(f"agent factory `{target}` returned a {type(graph).__name__}, not a ControlGraph")
+    kw = {"observation_key": okey}
+    if "runs" in inspect.signature(graph.compile).parameters:   # the graph maps runs onto the env itself
+        kw["runs"] = cfg.runs
+    return env, graph.compile(env=env, **kw)
+
+
+def make_logger(cfg: DictConfig, run_dir: Path):
+    from torchrl.record.loggers import CSVLogger
+
+    if cfg.logger.backend == "csv":
+        return CSVLogger(exp_name=cfg.name, log_dir=str(run_dir / "logs"))
+    from torchrl.record.loggers import WandbLogger
+
+    if cfg.logger.get("offline", True):
+        os.environ.setdefault("WANDB_MODE", "offline")
+    return WandbLogger(exp_name=cfg.name, project=cfg.logger.project, offline=cfg.logger.get("offline", True),
+                       save_dir=str(run_dir))
+
+
+def summary(cfg, history, env_steps, wall_s, cpu_s, gamma) -> dict:
+    """``summary.json``: the final epoch, the J curve, wall and CPU seconds (this process's, summed
+    over resumed segments; CPU below wall means the run shared its cores), env steps and their rate."""
+    last = history[-1]
+    return {
+        "name": cfg.name, "runs": int(cfg.runs), "epochs": int(last.epoch), "gamma": gamma,
+        "final": {"J_mean": float(last.J.mean()), "J_std": float(last.J.std(unbiased=len(last.J) > 1)),
+                  "L_mean": float(last.L.mean()), "L_std": float(last.L.std(unbiased=len(last.L) > 1))},
+        "curve_J_mean": [round(float(h.J.mean()), 4) for h in history],
+        "wall_s": round(wall_s, 2), "cpu_s": round(cpu_s, 2), "env_steps": int(env_steps),
+        "env_steps_per_s": round(env_steps / max(wall_s, 1e-9), 1),
+    }
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Run (or, with ``resume``, continue) one experiment into ``run_dir``; returns the summary."""
+    if "irl" in cfg:  # IRL experiments (conf/exp/irl_*.yaml) run offline in irl/, see docs/irl.md
+        from irl.experiments import run as run_irl
+
+        return run_irl(cfg, run_dir)
+    check_config(cfg)
+    if cfg.resume:
+        state = RunDir.load_checkpoint(cfg.resume)   # clear error if there is none
+        run_dir = Path(cfg.resume)
+        resume = cfg.resume
+        cfg = OmegaConf.load(run_dir / "config.yaml")  # a resumed run is the same experiment
+        cfg.resume = resume
+        if "name" not in cfg and "exp" in cfg:         # a run directory from before the key was `name`
+            cfg.name = cfg.exp
+        torch.set_num_threads(cfg.threads)
+        env, agent, history = state["env"], state["agent"], state["history"]
+        env_steps, wall_prev = state["env_steps"], state["wall_s"]
+        cpu_prev = state.get("cpu_s", 0.0)   # older checkpoints did not record it
+    else:
+        torch.set_num_threads(cfg.threads)
+        env, agent = build(cfg)
+        history, env_steps, wall_prev, cpu_prev = [], 0, 0.0, 0.0
+    gamma = _gamma(cfg, env)
+    out = RunDir(run_dir)
+    if not cfg.resume:
+        out.write_text("config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    out.write_text("graph.mmd", agent.to_mermaid())
+    out.write_text("graph.dot", agent.to_dot())
+    out.write_text("graph.txt", agent.describe() + "\n")
+    trainer = Trainer(env, agent, train_episodes=cfg.trainer.train_episodes, eval_episodes=cfg.trainer.eval_episodes,
+                      steps_per_batch=cfg.trainer.steps_per_batch, gamma=gamma,
+                      max_batches_per_phase=cfg.trainer.max_batches_per_phase,
+                      synchronous=bool(cfg.trainer.get("synchronous") or False),
+                      freeze=OmegaConf.to_container(cfg.trainer.freeze) if cfg.trainer.get("freeze") else None)
+    trainer.env_steps = env_steps
+    logger = make_logger(cfg, run_dir)
+    t0, c0 = time.perf_counter(), time.process_time()
+    epochs = cfg.trainer.epochs
+    start = history[-1].epoch + 1 if history else 0
+    bar = None
+    if cfg.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=epochs + 1, initial=start, desc=cfg.name, unit="epoch")
+    for epoch in range(start, epochs + 1):
+        keep = cfg.trainer.save_transitions and epoch == epochs
+        res = trainer.evaluate(0, keep_batches=keep) if epoch == 0 else trainer.train_epoch(epoch, keep_batches=keep)
+        history.append(res)
+        logger.log_scalar("J_mean", float(res.J.mean()), step=epoch)
+        logger.log_scalar("L_mean", float(res.L.mean()), step=epoch)
+        for blk, stats in res.learner_stats.items():
+            for k, v in stats.items():
+                logger.log_scalar(f"{blk}/{k}", float(torch.as_tensor(v).mean()), step=epoch)
+        out.write_metrics(history)
+        wall, cpu = wall_prev + time.perf_counter() - t0, cpu_prev + time.process_time() - c0
+        out.save_checkpoint({"epoch": epoch, "history": history, "env": env, "agent": agent,
+                             "env_steps": trainer.env_steps, "wall_s": wall, "cpu_s": cpu})
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(J=f"{float(res.J.mean()):.2f}", L=f"{float(res.L.mean()):.1f}")
+    if bar is not None:
+        bar.close()
+    if cfg.trainer.save_transitions and trainer.last_eval_batches:
+        out.save_transitions(trainer.last_eval_batches)
+    wall, cpu = wall_prev + time.perf_counter() - t0, cpu_prev + time.process_time() - c0
+    s = summary(cfg, history, trainer.env_steps, wall, cpu, gamma)
+    out.write_summary(s)
+    out.plot_curves(history, title=cfg.name)
+    return s
+
+
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
+def main(cfg: DictConfig) -> float | None:
+    """Hydra entry point: run ``cfg`` into Hydra's run directory and print one summary line."""
+    s = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    if "irl" in cfg:
+        from irl.experiments import report
+
+        print(report(s))
+        return None
+    print(f"{s['name']}: final J {s['final']['J_mean']:.2f} +- {s['final']['J_std']:.2f}, L {s['final']['L_mean']:.1f}"
+          f"  ({s['wall_s']:.0f} s, {s['env_steps_per_s']:,.0f} env steps/s)")
+    return s["final"]["J_mean"]
+
+
+def _start() -> None:
+    if not (CONF_DIR / "config.yaml").is_file():
+        sys.exit(f"hcgl_torchrl.train: no conf/config.yaml at {CONF_DIR}; install the package from a checkout of "
+                 f"the repository with `pip install -e .`")
+    main()
+
+
+def cli() -> None:
+    """The ``hcgl-train`` console script: like ``python -m hcgl_torchrl.train``, with the current
+    folder put first on ``sys.path`` (a console script does not do it) so your module imports."""
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    _start()
+
+
+if __name__ == "__main__":
+    _start()
