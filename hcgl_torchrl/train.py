@@ -88,14 +88,24 @@ def env_gamma(env) -> float | None:
     """The env's ``gamma`` attribute, or None when it has none.
 
     Looked up without ``getattr``'s fallbacks: TorchRL's batched envs forward unknown attributes to
-    their workers and recurse without end on a missing one; a ``TransformedEnv`` is searched down
-    its ``base_env``."""
+    their workers and recurse without end on a missing one. A wrapper (``TransformedEnv``, the
+    graph's ``RunsEnv``) is searched down its ``base_env`` unless it has a ``gamma`` value of its own."""
     from torchrl.envs import TransformedEnv
 
+    wrappers = (TransformedEnv,)
+    try:
+        from hcgl_torchrl.graph.runs import RunsEnv
+        wrappers += (RunsEnv,)
+    except ImportError:
+        pass
     while env is not None:
-        if inspect.getattr_static(env, "gamma", None) is not None:
+        g = inspect.getattr_static(env, "gamma", None)
+        if g is not None and not isinstance(g, property):
             return float(env.gamma)
-        env = env.base_env if isinstance(env, TransformedEnv) else None
+        if isinstance(env, wrappers):
+            env = env.base_env
+        else:
+            return None if g is None else float(env.gamma)   # the env's own property
     return None
 
 
