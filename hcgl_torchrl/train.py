@@ -84,20 +84,24 @@ def observation_key(value):
     return [one(k) for k in value]
 
 
+def _wrappers() -> tuple:
+    """Env classes that wrap one ``base_env``."""
+    from torchrl.envs import TransformedEnv
+
+    try:
+        from hcgl_torchrl.graph.runs import RunsEnv
+    except ImportError:
+        return (TransformedEnv,)
+    return TransformedEnv, RunsEnv
+
+
 def env_gamma(env) -> float | None:
     """The env's ``gamma`` attribute, or None when it has none.
 
     Looked up without ``getattr``'s fallbacks: TorchRL's batched envs forward unknown attributes to
     their workers and recurse without end on a missing one. A wrapper (``TransformedEnv``, the
     graph's ``RunsEnv``) is searched down its ``base_env`` unless it has a ``gamma`` value of its own."""
-    from torchrl.envs import TransformedEnv
-
-    wrappers = (TransformedEnv,)
-    try:
-        from hcgl_torchrl.graph.runs import RunsEnv
-        wrappers += (RunsEnv,)
-    except ImportError:
-        pass
+    wrappers = _wrappers()
     while env is not None:
         g = inspect.getattr_static(env, "gamma", None)
         if g is not None and not isinstance(g, property):
@@ -201,7 +205,11 @@ def _gamma(cfg, env) -> float:
     g = cfg.get("gamma")
     g = env_gamma(env) if g is None else float(g)
     if g is None:
-        raise ValueError(f"J needs a discount and the env ({type(env).__name__}) has no `gamma` attribute: set "
+        names, e = [type(env).__name__], env
+        while isinstance(e, _wrappers()):
+            e = e.base_env
+            names.append(type(e).__name__)
+        raise ValueError(f"J needs a discount and the env ({' over '.join(names)}) has no `gamma` attribute: set "
                          f"gamma=<discount> in the config or give the env a `gamma` attribute")
     return g
 

@@ -96,7 +96,7 @@ def test_console_script_puts_cwd_on_path(tmp_path):
 
 
 # ---------------------------------------------------------------- the env contract, in-process
-# Factories that break it, appended to the user's module.
+# Factories that break it (and two of other batch shapes), appended to the user's module.
 BROKEN = '''
 
 def no_seed(batch_size, horizon=4):
@@ -118,6 +118,14 @@ def raises(batch_size, seed, **kwargs):
 
 class WalkGamma(Walk):
     gamma = 0.9
+
+
+def flat(batch_size, seed, horizon=4):
+    return Walk([batch_size[0] * batch_size[1]], seed, horizon)
+
+
+def single(batch_size, seed, horizon=4):
+    return Walk([], seed, horizon)
 '''
 
 
@@ -181,6 +189,18 @@ def test_gamma_from_the_env_when_the_config_has_none(user_cfg, tmp_path):
     s = run(user_cfg(["gamma=null", "env._target_=mymodule.WalkGamma", "trainer.epochs=0"]), tmp_path / "run")
     # rewards 1, 3, 7, 15 (see J_WALK) discounted by the env's 0.9
     assert s["gamma"] == 0.9 and s["final"]["J_mean"] == pytest.approx(1 + 0.9 * 3 + 0.81 * 7 + 0.729 * 15)
+
+
+@pytest.mark.parametrize("factory,runs,envs", [("flat", 2, 3), ("single", 1, 1)])
+def test_flat_and_unbatched_envs_are_mapped_onto_runs(user_cfg, tmp_path, factory, runs, envs):
+    """[R * E] and (for one run of one env) [] are the graph's run mapping's to lift to [R, E]."""
+    pytest.importorskip("hcgl_torchrl.graph.runs")
+    from hcgl_torchrl.train import build, run
+
+    cfg = user_cfg([f"env._target_=mymodule.{factory}", f"runs={runs}", f"envs_per_run={envs}", "trainer.epochs=0"])
+    assert list(build(cfg)[0].batch_size) == [runs, envs]
+    s = run(cfg, tmp_path / "run")
+    assert s["runs"] == runs and s["final"]["J_mean"] == pytest.approx(J_WALK) and s["final"]["L_mean"] == L_WALK
 
 
 def test_env_gamma_reads_through_transforms_and_not_into_batched_envs(user_cfg):
