@@ -4,7 +4,9 @@ A block named ``b`` writes its output to ``("hcgl", b, "out")``, raises its alar
 ``("next", "hcgl", b, "alarm")`` (so that at the root of the following cycle ``("hcgl", b, "alarm")``
 is the alarm *received*) and keeps its carried state under ``("hcgl", b, "state", ...)``: the root
 holds the value at the start of the cycle and ``("next", ...)`` the value at its end, as TorchRL's
-recurrent modules do.  The three environment interfaces of thesis §4.1.1 are ``observation`` (state),
+recurrent modules do.  The three environment interfaces of thesis §4.1.1 are ``observation`` (state;
+``("hcgl", "env", "state")`` when ``compile``'s ``observation_key`` is a list of keys or a non-vector entry,
+see :mod:`~hcgl_torchrl.graph.observation`),
 ``("hcgl", "env", "reward")`` (the last reward, copied by :class:`~hcgl_torchrl.graph.transforms.RewardInterface`)
 and ``("hcgl", "env", "action")`` (the last applied action).
 """
@@ -17,6 +19,8 @@ REWARD = "reward"  # name of the reward interface
 INTERFACES = (STATE, ACTION, REWARD)
 
 OBSERVATION_KEY = "observation"
+STATE_KEY = (ROOT, "env", "state")
+"""The state interface when it is assembled from several entries (:class:`~hcgl_torchrl.graph.observation.StateInterface`)."""
 LAST_REWARD_KEY = (ROOT, "env", "reward")
 LAST_ACTION_KEY = (ROOT, "env", "action")
 IS_INIT_KEY = "is_init"

@@ -21,6 +21,7 @@ are read one cycle later, do not count).
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import torch
@@ -28,15 +29,22 @@ import torch
 from .. import keys as K
 from ..blocks.base import Block
 from ..blocks.control import ControlBlock
-from ..blocks.function import ConstantBlock
+from ..blocks.function import ConstantBlock, FunctionBlock
 from ..blocks.selector import SelectorBlock, SelectorTail, active_key, chain_in_key, enter_key
 from .errors import (CycleError, DuplicateBlockError, EdgeError, NoActionDriverError, ShapeMismatchError,
                      UnconnectedInputError, UnknownBlockError)
+from .observation import EnvKey, check_env_key_edges, env_layout
 
 __all__ = ["ControlGraph", "Edge", "STATE", "ACTION", "REWARD"]
 
 STATE, ACTION, REWARD = K.STATE, K.ACTION, K.REWARD
 KINDS = ("data", "reward", "alarm")
+
+
+def _env_keys_as_state(inputs, rewards):
+    """``inputs`` / ``rewards`` with ``EnvKey`` sources read as the state interface (for ordering)."""
+    st = lambda s: STATE if isinstance(s, EnvKey) else s  # noqa: E731
+    return {n: [st(s) for s in v] for n, v in inputs.items()}, {n: st(s) for n, s in rewards.items()}
 
 
 @dataclass(frozen=True)
@@ -88,34 +96,43 @@ class ControlGraph:
         return self.connect(src, dst, "alarm")
 
     # ------------------------------------------------------------------ compile
-    def compile(self, env=None, *, state_dim: int | None = None, action_dim: int | None = None,
-                dtype: torch.dtype | None = None, observation_key="observation"):
+    def compile(self, env=None, *, runs: int | None = None, state_dim: int | None = None,
+                action_dim: int | None = None, dtype: torch.dtype | None = None, observation_key="observation"):
         """Validate, order and wire the graph; return a :class:`CompiledGraph`.
 
-        Sizes of the interfaces come from ``env`` (its ``observation`` and action specs) or from
-        ``state_dim`` / ``action_dim``; ``dtype`` defaults to the env's float dtype.
+        ``env`` is first mapped onto ``[R, E]`` by the one rule of :mod:`~hcgl_torchrl.graph.runs`
+        (``[R, E]`` as is, ``[E]`` -> ``[1, E]`` or ``[runs, E // runs]``, ``[]`` -> ``[1, 1]``);
+        the result keeps ``runs`` (R) and ``env_batch`` (the mapped ``[R, E]``), and its
+        :meth:`~CompiledGraph.wrap_env` applies the same mapping.  Sizes of the interfaces come from
+        ``env`` (the ``observation_key`` entries and the action spec) or from ``state_dim`` /
+        ``action_dim``; ``dtype`` defaults to the env's float dtype.  ``observation_key`` is a key, a
+        nested tuple key, or a list of keys whose entries are concatenated in list order, trailing
+        dims flattened (:mod:`~hcgl_torchrl.graph.observation`); ``EnvKey(key)`` sources read an
+        entry with its own trailing shape.
         """
         from .compiled import CompiledGraph
 
-        if env is not None:
-            obs_spec = env.observation_spec[observation_key]
-            state_dim = state_dim or int(obs_spec.shape[-1])
-            action_dim = action_dim or int(env.action_spec.shape[-1])
-            dtype = dtype or obs_spec.dtype
-        if state_dim is None:
-            raise ValueError("compile: give env=... or state_dim=... so that block input sizes can be checked")
-        dtype = dtype or torch.get_default_dtype()
-        self._check_endpoints()
+        check_env_key_edges(self.edges)
+        lay = env_layout(env, runs, observation_key, self.edges, state_dim, action_dim, dtype)
+        self._as_state_view()._check_endpoints()
         chain_of = self._check_selectors()
         inputs, rewards, alarms = self._collect_edges(chain_of)
         self._check_connected(inputs, rewards)
-        order = self._topological_order(inputs, rewards, chain_of)
-        dims = self._infer_shapes(order, inputs, rewards, state_dim, action_dim, dtype)
-        modules = self._wire(order, inputs, rewards, alarms, chain_of, observation_key)
+        order = self._topological_order(*_env_keys_as_state(inputs, rewards), chain_of)
+        dims = self._infer_shapes(order, inputs, rewards, lay.state_dim, lay.action_dim, lay.dtype, lay.env_shapes)
+        modules = self._wire(order, inputs, rewards, alarms, chain_of, lay.state_key)
         drivers = [e.src for e in self.edges if e.kind == "data" and e.dst == ACTION]
         return CompiledGraph(modules, graph=self, order=[n for n in order], dims=dims, drivers=drivers,
-                             dtype=dtype, state_dim=state_dim, action_dim=action_dim,
-                             observation_key=observation_key)
+                             dtype=lay.dtype, state_dim=lay.state_dim, action_dim=lay.action_dim,
+                             observation_key=observation_key, state_key=lay.state_key,
+                             state_interface=lay.state_interface, runs=lay.runs, env_batch=lay.env_batch)
+
+    def _as_state_view(self) -> "ControlGraph":
+        """A shallow copy whose ``EnvKey`` sources read as the state interface (both are env entries),
+        for the checks written for the three interfaces."""
+        view = copy.copy(self)
+        view.edges = [Edge(e.kind, STATE, e.dst) if isinstance(e.src, EnvKey) else e for e in self.edges]
+        return view
 
     # ------------------------------------------------------------------ validation steps
     def _check_endpoints(self):
@@ -252,8 +269,10 @@ class ControlGraph:
             visit(n, [])
         return order
 
-    def _infer_shapes(self, order, inputs, rewards, state_dim, action_dim, dtype) -> dict[str, int]:
-        dims = {STATE: state_dim, REWARD: 1}
+    def _infer_shapes(self, order, inputs, rewards, state_dim, action_dim, dtype, env_shapes=None) -> dict:
+        """Output size of every block (an int); ``EnvKey`` sources keep their trailing shape (an int
+        for a vector entry, a tuple otherwise), which only a ``FunctionBlock`` may take."""
+        dims = {STATE: state_dim, REWARD: 1, **(env_shapes or {})}
         if action_dim is not None:
             dims[ACTION] = action_dim
 
@@ -277,6 +296,9 @@ class ControlGraph:
                 continue
             b = self.blocks[n]
             in_dims = [dim_of(s, n) for s in inputs[n]]
+            if any(isinstance(d, tuple) for d in in_dims):
+                dims[n] = _non_vector_out_dim(n, b, inputs[n], in_dims, dtype)
+                continue
             if n in rewards and dim_of(rewards[n], n) != 1:
                 raise ShapeMismatchError(f"reward edge {rewards[n]!r} -> {n!r}: a reward must have size 1, "
                                          f"got {dim_of(rewards[n], n)}")
@@ -303,6 +325,10 @@ class ControlGraph:
                                              f"data edges or declare in_dim/out_dim") from err
             dims[n] = b.out_dim
         drivers = [e.src for e in self.edges if e.kind == "data" and e.dst == ACTION]
+        for d in drivers:
+            if isinstance(dims[d], tuple):
+                raise ShapeMismatchError(f"data edge {d!r} -> {ACTION!r}: the action is a vector, but {d!r} has "
+                                         f"shape {list(dims[d])} per env; reshape it in a FunctionBlock first")
         total = sum(dims[d] for d in drivers)
         if action_dim is not None and total != action_dim:
             parts = ", ".join(f"{d} ({dims[d]})" for d in drivers)
@@ -311,9 +337,12 @@ class ControlGraph:
         return dims
 
     def _wire(self, order, inputs, rewards, alarms, chain_of, observation_key):
+        """``observation_key``: the key the state interface is read from."""
         def key(src):
             if isinstance(src, tuple):
                 return chain_in_key(src[1])
+            if isinstance(src, EnvKey):
+                return src.key
             return {STATE: observation_key, REWARD: K.LAST_REWARD_KEY, ACTION: K.LAST_ACTION_KEY}.get(
                 src, K.out_key(src))
 
@@ -338,3 +367,32 @@ class ControlGraph:
                    key(rewards[n]) if n in rewards else None, act, ent)
             modules.append((n, b))
         return modules
+
+
+def _non_vector_out_dim(n, b, srcs, in_dims, dtype) -> int:
+    """Output size of a ``FunctionBlock`` fed a non-vector entry (e.g. ``[C, H, W]`` pixels), from a
+    dry run on zeros with the ``[1, 1]`` leading dims of an ``[R, E]`` batch, as the block is called."""
+    shown = ", ".join(f"{s!r} {list(d) if isinstance(d, tuple) else [d]}" for s, d in zip(srcs, in_dims))
+    if not isinstance(b, FunctionBlock):
+        raise ShapeMismatchError(f"block {n!r} ({type(b).__name__}) takes vectors, but its inputs have trailing "
+                                 f"shapes {shown}; put a FunctionBlock in between that outputs a vector (e.g. "
+                                 f"torchrl.modules.ConvNet for [C, H, W] images)")
+    if len(srcs) > 1 and not b.split_inputs:
+        raise ShapeMismatchError(f"block {n!r}: inputs {shown} cannot be concatenated (one is not a vector); "
+                                 f"pass FunctionBlock(fn, split_inputs=True) to receive one tensor per edge")
+    if b.out_dim is None:
+        xs = [torch.zeros(1, 1, *(d if isinstance(d, tuple) else (d,)), dtype=dtype) for d in in_dims]
+        try:
+            with torch.no_grad():
+                y = b.fn(*xs)
+        except Exception as err:  # noqa: BLE001 - report which block failed and why
+            raise ShapeMismatchError(f"block {n!r} failed on zeros of shape {[list(x.shape) for x in xs]} (inputs "
+                                     f"{shown} with the [R, E] leading dims blocks are called with) ({err}); a "
+                                     f"torch.nn conv layer takes one batch dim: use torchrl.modules.ConvNet (any "
+                                     f"leading dims) or flatten them in fn") from err
+        if y.ndim != 3 or tuple(y.shape[:2]) != (1, 1):
+            raise ShapeMismatchError(f"block {n!r} outputs shape {list(y.shape)} on inputs {[list(x.shape) for x in xs]}"
+                                     f"; a block output must be a vector [R, E, n]: flatten it in fn (e.g. "
+                                     f"torch.nn.Flatten(-3))")
+        b.out_dim = int(y.shape[-1])
+    return b.out_dim

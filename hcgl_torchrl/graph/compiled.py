@@ -1,6 +1,8 @@
 """The compiled control graph: a graph-aware ``TensorDictSequential`` running one control cycle.
 
-Its modules are the blocks in topological order followed by the action interface, so it is the
+Its modules are the blocks in topological order (after the
+:class:`~hcgl_torchrl.graph.observation.StateInterface` when the state is assembled from several env
+entries) followed by the action interface, so it is the
 policy of ``env.rollout`` and of a ``torchrl.collectors.Collector`` over ``graph.wrap_env(env)``.
 ``forward`` calls the blocks directly on the same tensordict (no sub-selection): the per-module cost
 of ``TensorDictSequential``'s generic path is what dominates small graphs on CPU.
@@ -41,20 +43,31 @@ class ActionInterface(TensorDictModuleBase):
         return tensordict
 
 
+def _driver_key(d, state_key):
+    """The key a driver of the action interface writes: a block's output, an interface, an env entry."""
+    from .observation import EnvKey
+
+    if isinstance(d, EnvKey):
+        return d.key
+    return {K.STATE: state_key, K.REWARD: K.LAST_REWARD_KEY, K.ACTION: K.LAST_ACTION_KEY}.get(d, K.out_key(d))
+
+
 class CompiledGraph(TensorDictSequential):
     """Built by :meth:`ControlGraph.compile`; do not instantiate directly."""
 
     def __init__(self, modules, *, graph, order, dims, drivers, dtype, state_dim, action_dim,
-                 observation_key="observation"):
-        iface = ActionInterface([K.out_key(d) if d not in K.INTERFACES else
-                                 {K.STATE: observation_key, K.REWARD: K.LAST_REWARD_KEY,
-                                  K.ACTION: K.LAST_ACTION_KEY}[d] for d in drivers])
-        super().__init__(*[m for _, m in modules], iface)
+                 observation_key="observation", state_key=None, state_interface=None, runs=None, env_batch=None):
+        state_key = observation_key if state_key is None else state_key
+        iface = ActionInterface([_driver_key(d, state_key) for d in drivers])
+        front = [] if state_interface is None else [state_interface]
+        super().__init__(*front, *[m for _, m in modules], iface)
         self.graph, self.order, self.dims = graph, list(order), dict(dims)
         self.drivers, self.dtype = list(drivers), dtype
         self.state_dim, self.action_dim = state_dim, action_dim
-        self.observation_key = observation_key
-        self._blocks = [m for _, m in modules]
+        self.observation_key, self.state_key = observation_key, state_key
+        self.runs, self.env_batch = runs, env_batch    # R, and the [R, E] of the env given to compile
+        self.state_interface = state_interface
+        self._blocks = front + [m for _, m in modules]
         self.blocks = {n: m for n, m in modules if not n.endswith("/tail")}
         self.action_interface = iface
 
@@ -112,8 +125,12 @@ class CompiledGraph(TensorDictSequential):
         return make_graph_transforms(self.make_primer())
 
     def wrap_env(self, env, fused: bool = True) -> TransformedEnv:
-        """``TransformedEnv(env, self.make_transforms(fused))``."""
-        return TransformedEnv(env, self.make_transforms(fused))
+        """``TransformedEnv(as_runs_env(env, self.runs), self.make_transforms(fused))``: the env mapped
+        onto ``[R, E]`` by the rule of :mod:`~hcgl_torchrl.graph.runs` (an ``[R, E]`` env unchanged),
+        with the graph's transforms (by default the fused :class:`GraphEnvTransform`)."""
+        from .runs import as_runs_env
+
+        return TransformedEnv(as_runs_env(env, getattr(self, "runs", None)), self.make_transforms(fused))
 
     # ------------------------------------------------------------------ learning
     def control_blocks(self) -> dict[str, ControlBlock]:

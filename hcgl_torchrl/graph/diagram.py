@@ -3,12 +3,15 @@
 Line styles follow the thesis figures: data edges solid, reward edges dotted, alarm edges dash-dot.
 Mermaid draws dash-dot with ``stroke-dasharray``; Graphviz has no dash-dot style, so DOT alarm
 edges are ``dashed`` with the ``alarm`` label and ``class="alarm"`` (styled dash-dot by CSS in SVG).
-The environment is one box holding the three interfaces ``x`` (state), ``u`` (action), ``r`` (reward).
+The environment is one box holding the three interfaces ``x`` (state), ``u`` (action), ``r`` (reward)
+and, next to them, every env entry read directly by an ``EnvKey`` source, labelled by its key
+(``pixels``; a nested key as ``agent.pos``).
 """
 from __future__ import annotations
 
 from .. import keys as K
 from ..blocks.selector import SelectorBlock
+from .observation import EnvKey
 
 __all__ = ["describe", "to_mermaid", "to_dot"]
 
@@ -17,8 +20,24 @@ _MERMAID_DASH = {"data": None, "reward": "2 3", "alarm": "8 3 2 3"}
 _DOT_STYLE = {"data": "solid", "reward": "dotted", "alarm": "dashed"}
 
 
+def _safe(text):
+    return "".join(c if c.isalnum() else "_" for c in text)
+
+
 def _node_id(name):
-    return f"iface_{name}" if name in K.INTERFACES else "b_" + "".join(c if c.isalnum() else "_" for c in name)
+    if isinstance(name, EnvKey):
+        return "envkey_" + _safe(name.label)
+    return f"iface_{name}" if name in K.INTERFACES else "b_" + _safe(name)
+
+
+def _env_keys(graph):
+    """The ``EnvKey`` sources of the graph, in edge order."""
+    return list(dict.fromkeys(e.src for e in graph.edges if isinstance(e.src, EnvKey)))
+
+
+def _name(x):
+    """How ``describe`` names an edge end: a block or interface name, or ``EnvKey('pixels')``."""
+    return repr(x) if isinstance(x, EnvKey) else x
 
 
 def _chains(graph):
@@ -53,6 +72,8 @@ def to_mermaid(graph) -> str:
     lines = ["flowchart LR", "  subgraph environment [Environment]"]
     for i in K.INTERFACES:
         lines.append(f"    {_node_id(i)}([{_IFACE_LABEL[i]}])")
+    for k in _env_keys(graph):
+        lines.append(f"    {_node_id(k)}([\"{k.label}\"])")
     lines.append("  end")
     for n, b, members in _top_level(graph):
         if members is None:
@@ -76,6 +97,8 @@ def to_dot(graph) -> str:
              "  subgraph cluster_environment {", '    label="Environment";']
     for i in K.INTERFACES:
         lines.append(f'    {_node_id(i)} [label="{_IFACE_LABEL[i]}", shape=ellipse];')
+    for k in _env_keys(graph):
+        lines.append(f'    {_node_id(k)} [label="{k.label}", shape=ellipse];')
     lines.append("  }")
     for n, b, members in _top_level(graph):
         if members is None:
@@ -108,5 +131,6 @@ def describe(compiled) -> str:
     rows.append(f"  {'kind':7s} {'from':14s} {'to':14s} size")
     for kind, s, d in _all_edges(g):
         size = 1 if kind == "alarm" else compiled.dims.get(s, compiled.dims.get(f"{s}/chain_in", "?"))
-        rows.append(f"  {kind:7s} {s:14s} {d:14s} {size}")
+        size = list(size) if isinstance(size, tuple) else size
+        rows.append(f"  {kind:7s} {_name(s):14s} {_name(d):14s} {size}")
     return "\n".join(rows)

@@ -45,14 +45,17 @@ class EpochResult:
 
 
 class Trainer:
-    """Runs epochs of an agent (a :class:`CompiledGraph`) on a batched env of shape ``[R, E]``.
+    """Runs epochs of an agent (a :class:`CompiledGraph`) on an env mapped onto ``[R, E]``.
 
     Args:
-        env: the batched environment (``batch_size = [R, E]``); wrapped with the graph's transforms.
+        env: any TorchRL env the runs rule takes (:mod:`~hcgl_torchrl.graph.runs`: ``[R, E]`` as is,
+            ``[E]`` -> ``[1, E]`` or ``[agent.runs, E // agent.runs]``, ``[]`` -> ``[1, 1]``); wrapped by
+            ``agent.wrap_env``, and ``R``, ``E`` are read from the mapped shape.
         agent: the compiled control graph (policy + learners).
         train_episodes / eval_episodes: episodes per run and epoch.
         steps_per_batch: the ``T`` of each collector batch.
-        gamma: discount of J (the environment's).
+        gamma: discount of J; by default the env's ``gamma`` attribute (an error says to pass it when
+            the env has none).
         freeze: ``{control block name: n}``: no learning for that block in training epochs ``1..n``.
         synchronous: train in synchronous waves (:mod:`~hcgl_torchrl.runtime.waves`): each run's
             environments run one episode each and restart together, as the original's one
@@ -63,20 +66,21 @@ class Trainer:
     def __init__(self, env, agent, *, train_episodes: int, eval_episodes: int, steps_per_batch: int = 100,
                  gamma: float | None = None, max_batches_per_phase: int = 100_000, freeze: dict | None = None,
                  synchronous: bool = False):
-        if len(env.batch_size) != 2:
-            raise ValueError(f"Trainer: the env batch shape must be [R, E], got {list(env.batch_size)}")
         for name, v in (("train_episodes", train_episodes), ("eval_episodes", eval_episodes),
                         ("steps_per_batch", steps_per_batch)):
             if not isinstance(v, int) or v < (0 if name == "train_episodes" else 1):
                 raise ValueError(f"Trainer: {name} must be a positive int, got {v!r}")
+        if gamma is None and not hasattr(env, "gamma"):
+            raise ValueError(f"Trainer: the env ({type(env).__name__}) has no gamma attribute for the discounted "
+                             f"return J; pass Trainer(..., gamma=0.99) (or set env.gamma)")
         self.env, self.agent = env, agent
-        self.tenv = agent.wrap_env(env)
+        self.tenv = agent.wrap_env(env)          # the runs rule: refuses a shape it cannot map, with the fix
         if not isinstance(synchronous, bool):
             raise ValueError(f"Trainer: synchronous must be true or false, got {synchronous!r}")
         self.waves = SynchronousWaves() if synchronous else None
         if self.waves is not None:                   # first: the graph's reward interface reads its zeros
             self.tenv.insert_transform(0, self.waves)
-        self.R, self.E = int(env.batch_size[0]), int(env.batch_size[1])
+        self.R, self.E = int(self.tenv.batch_size[0]), int(self.tenv.batch_size[1])
         self.train_episodes, self.eval_episodes = train_episodes, eval_episodes
         self.T = steps_per_batch
         self.gamma = float(env.gamma if gamma is None else gamma)
@@ -99,7 +103,7 @@ class Trainer:
         evaluation its first ``n_episodes`` to *start*, all ended (unbiased, see runtime/episodes)."""
         self.agent.train(learn)
         self.agent.reset_induced()
-        tracker = EpisodeTracker(self.env.batch_size, self.gamma)
+        tracker = EpisodeTracker(self.tenv.batch_size, self.gamma)
         stats: dict = {}
         kept = []
         if n_episodes == 0:

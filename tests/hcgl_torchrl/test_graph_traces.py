@@ -7,7 +7,8 @@ from hcgl_torchrl import (ACTION, REWARD, STATE, ConstantBlock, ControlBlock, Co
 
 
 def _trace(td, key, env=(0,)):
-    return td[key][(*env, slice(None))].squeeze(-1).tolist()
+    """``key`` over time in env ``env`` of the ``[1, E]`` rollout an ``[E]`` tiny env is mapped to."""
+    return td[key][0][(*env, slice(None))].squeeze(-1).tolist()
 
 
 def two_level(mode="discounted", gamma=0.5):
@@ -125,7 +126,7 @@ def test_batched_equals_unbatched(tiny_env):
             for key in big.keys(True, True):
                 if key[0] == "collector":
                     continue
-                torch.testing.assert_close(big[key][i, j], one[key][0], msg=f"{key} differs at env {(i, j)}")
+                torch.testing.assert_close(big[key][i, j], one[key][0, 0], msg=f"{key} differs at env {(i, j)}")
 
 
 def test_fused_transform_equals_stock_torchrl_transforms(tiny_env):

@@ -93,7 +93,7 @@ def test_collector_batches_match_rollout(tiny_env):
     col.shutdown()
     for n in got:
         tr = torch.cat(got[n])
-        order = torch.argsort(tr["batch_index"][:, 0] * 1000 + tr["t"])
+        order = torch.argsort(tr["batch_index"][:, -1] * 1000 + tr["t"])  # env index of [1, E]
         tr, r = tr[order], ref[n].transitions
         for k in ("t", "state", "action", "reward", "next_state", "n_steps", "local_terminal", "truncated"):
             torch.testing.assert_close(tr[k], r[k], msg=f"{n}.{k}")
