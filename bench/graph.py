@@ -1,7 +1,7 @@
 """Control-graph throughput: ``python -m bench.graph`` (a benchmark, not a test).
 
 Control cycles of the thesis Fig. 4.1 ship-steering graph (fixed-parameter policies, no learning)
-together with the batched ship-steering env (small preset), driven like a TorchRL collector
+together with the batched ship-steering env (small preset, one run: [1, E]), driven like a TorchRL collector
 (``policy(td)`` then ``env.step_and_maybe_reset``), at E = 1, 64, 1024, 4096; eager, and with
 ``torch.compile`` of the graph when ``--compile`` is given and it works on this CPU.  Also the cost
 of each block at the largest E.  Last line: one JSON object.
@@ -19,7 +19,7 @@ from hcgl_torchrl.experiments.ship_steering import FixedProportional, FixedSetPo
 
 
 def build(E, seed=0):
-    env = ShipSteeringEnv([E], preset="small", seed=seed)
+    env = ShipSteeringEnv([1, E], preset="small", seed=seed)   # [R, E]: the env as the graph runs it
     pol = ship_steering_graph(FixedSetPoint(seed=seed), FixedProportional()).compile(env=env)
     return pol, pol.wrap_env(env)
 

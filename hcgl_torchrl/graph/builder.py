@@ -391,8 +391,8 @@ def _non_vector_out_dim(n, b, srcs, in_dims, dtype) -> int:
                                      f"torch.nn conv layer takes one batch dim: use torchrl.modules.ConvNet (any "
                                      f"leading dims) or flatten them in fn") from err
         if y.ndim != 3 or tuple(y.shape[:2]) != (1, 1):
-            raise ShapeMismatchError(f"block {n!r} outputs shape {list(y.shape)} on inputs {[list(x.shape) for x in xs]}"
-                                     f"; a block output must be a vector [R, E, n]: flatten it in fn (e.g. "
+            raise ShapeMismatchError(f"block {n!r} outputs shape {list(y.shape)} on inputs "
+                                     f"{[list(x.shape) for x in xs]}; a block output must be a vector [R, E, n]: flatten it in fn (e.g. "
                                      f"torch.nn.Flatten(-3))")
         b.out_dim = int(y.shape[-1])
     return b.out_dim

@@ -120,6 +120,9 @@ def describe(compiled) -> str:
     """Evaluation order and connection table (like bdsim's ``report_schedule``)."""
     g = compiled.graph
     rows = ["Evaluation order:"]
+    si = getattr(compiled, "state_interface", None)
+    if si is not None:
+        rows.append(f"   0. state interface x <- concatenation of {si.keys} (size {compiled.state_dim})")
     for i, n in enumerate(compiled.order, 1):
         if n.endswith("/tail"):
             rows.append(f"  {i:2d}. {n[:-5]} (selector output)")

@@ -84,13 +84,14 @@ def observation_keys(env) -> list:
     return list(env.observation_spec.keys(True, True))
 
 
-def observation_entry(env, key, where: str, fix: str):
+def observation_entry(env, key, where: str, fix: str, env_name: str | None = None):
     """The observation spec of ``key``; an :class:`ObservationKeyError` listing the env's keys if absent."""
     spec = env.observation_spec
     if key in spec.keys(True, True):
         return spec[key]
-    raise ObservationKeyError(f"{where}: {key!r} is not an observation entry of the env ({type(env).__name__}); its "
-                              f"observation keys are {observation_keys(env)}; {fix}")
+    raise ObservationKeyError(f"{where}: {key!r} is not an observation entry of the env "
+                              f"({env_name or type(env).__name__}); its observation keys are {observation_keys(env)}; "
+                              f"{fix}")
 
 
 class StateInterface(Block):
@@ -155,11 +156,12 @@ def env_layout(env, runs, observation_key, edges, state_dim, action_dim, dtype) 
     sources = list(dict.fromkeys(e.src for e in edges if isinstance(e.src, EnvKey)))
     env_batch, env_shapes, shapes = None, {}, None
     if env is not None:
+        name = type(env).__name__
         env = as_runs_env(env, runs)
         env_batch = env.batch_size
         nb = len(env_batch)
         fix = ("pass compile(observation_key=<one of them>), or a list of them to concatenate in order")
-        specs = [observation_entry(env, k, "compile: observation_key", fix) for k in keys]
+        specs = [observation_entry(env, k, "compile: observation_key", fix, name) for k in keys]
         shapes = [tuple(s.shape[nb:]) for s in specs]
         flat = sum(int(torch.Size(s).numel()) for s in shapes)
         state_dim = state_dim or flat
@@ -173,7 +175,7 @@ def env_layout(env, runs, observation_key, edges, state_dim, action_dim, dtype) 
             action_dim = int(aspec.shape[-1])
         dtype = dtype or _float(specs[0].dtype) or _float(getattr(aspec, "dtype", None))
         for src in sources:
-            spec = observation_entry(env, src.key, f"compile: data source {src!r}", "use EnvKey(<one of them>)")
+            spec = observation_entry(env, src.key, f"compile: data source {src!r}", "use EnvKey(<one of them>)", name)
             trail = tuple(spec.shape[nb:])
             env_shapes[src] = int(trail[0]) if len(trail) == 1 else trail
         runs = int(env_batch[0])

@@ -93,6 +93,9 @@ class RunsEnv(EnvBase):
         self.base_env = env
         self.inner_batch_size = env.batch_size
         self._stepped = False
+        # what a step may read: actions, declared state, observations (stateless envs read those back)
+        self._step_keys = list(dict.fromkeys(k for spec in (env.full_action_spec, env.full_state_spec,
+                                                            env.full_observation_spec) for k in spec.keys(True, True)))
         for name in ("full_observation_spec", "full_reward_spec", "full_done_spec", "full_action_spec",
                      "full_state_spec"):
             setattr(self, name, getattr(env, name).clone().reshape(batch_size))
@@ -129,7 +132,7 @@ class RunsEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         self._stepped = True
-        out = self.base_env.step(self._to_inner(tensordict.exclude("next")))
+        out = self.base_env.step(self._to_inner(tensordict.select(*self._step_keys, strict=False)))
         return out.get("next").reshape(self.batch_size)
 
     def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:

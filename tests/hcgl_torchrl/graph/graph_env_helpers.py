@@ -1,10 +1,10 @@
 """Small deterministic environments whose returns can be written out by hand.
 
-``CounterEnv``: sub-environment ``i`` (flat index over the batch) observes ``[i, t]`` (t = steps since
-its reset), receives reward ``i + 1 + a`` for action ``a`` and terminates after ``h_i = horizon + i % 2``
-steps (so neighbours end at different times and resets are partial); ``first_index`` offsets ``i``.  With the policy ``a = t`` its
-episode return is ``J_i = sum_{k < h_i} gamma^k (i + 1 + k)`` and its length ``h_i``.  Optional
-extra observation entries: ``("agent", "pos") = [i, 10 t]``, ``"position" = [i, t]``,
+``CounterEnv``: sub-environment ``i`` (``first_index`` + flat index over the batch) observes ``[i, t]``
+(t = steps since its reset), receives reward ``i + 1 + a`` for action ``a`` and terminates after
+``h_i = horizon + i % 2`` steps (so neighbours end at different times and resets are partial).  With
+the policy ``a = t`` its episode return is ``J_i = sum_{k < h_i} gamma^k (i + 1 + k)`` and its length
+``h_i``.  Optional extra observation entries: ``("agent", "pos") = [i, 10 t]``, ``"position" = [i, t]``,
 ``"velocity" = [100 + t]`` and ``"pixels"`` of shape ``[2, 3, 3]`` filled with ``i + t``.
 ``IndexGymEnv`` is the same counter as a gymnasium env, for ``GymWrapper`` over a vector env.
 """

@@ -13,7 +13,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import GymEnv, GymWrapper, SerialEnv
 from torchrl.envs.utils import check_env_specs
 
-from hcgl_torchrl import ACTION, STATE, ControlGraph, FunctionBlock, as_runs_env
+from hcgl_torchrl import ACTION, STATE, ControlGraph, FunctionBlock, HoldBlock, as_runs_env
 from hcgl_torchrl.graph import RunsEnv
 from hcgl_torchrl.runtime.trainer import Trainer
 
@@ -160,3 +160,18 @@ def test_wrap_env_uses_the_compiled_runs_and_trainer_needs_gamma():
     with pytest.raises(ValueError, match=r"pass Trainer\(\.\.\., gamma="):
         Trainer(GymEnv("Pendulum-v1"), act_t().compile(env=GymEnv("Pendulum-v1")), train_episodes=1,
                 eval_episodes=1)
+
+
+def test_fused_and_stock_transforms_agree_on_a_mapped_env():
+    g = act_t()
+    g.add("hold", HoldBlock()).data(STATE, "hold")       # a carried key for the primer
+    pol = g.compile(env=CounterEnv((4,)), runs=2)
+    fused, stock = pol.wrap_env(CounterEnv((4,)), fused=True), pol.wrap_env(CounterEnv((4,)), fused=False)
+    check_env_specs(fused)
+    check_env_specs(stock)
+    a = fused.rollout(6, pol, break_when_any_done=False)
+    b = stock.rollout(6, pol, break_when_any_done=False)
+    for key in a.keys(True, True):
+        torch.testing.assert_close(a[key], b[key], msg=str(key))
+    # 6 cycles: h = 2 envs start at cycles 0, 2, 4, h = 3 envs at 0, 3
+    assert a["is_init"][..., 0].sum(-1).tolist() == [[3, 2], [3, 2]]
