@@ -130,7 +130,12 @@ class CompiledGraph(TensorDictSequential):
         with the graph's transforms (by default the fused :class:`GraphEnvTransform`)."""
         from .runs import as_runs_env
 
-        return TransformedEnv(as_runs_env(env, getattr(self, "runs", None)), self.make_transforms(fused))
+        runs = getattr(self, "runs", None)
+        try:
+            env = as_runs_env(env, runs)
+        except ValueError as err:
+            raise ValueError(f"wrap_env: this graph was compiled for runs={runs}; {err}") from None
+        return TransformedEnv(env, self.make_transforms(fused))
 
     # ------------------------------------------------------------------ learning
     def control_blocks(self) -> dict[str, ControlBlock]:

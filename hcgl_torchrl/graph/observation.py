@@ -19,6 +19,7 @@ Observation entries are carried from ``("next", key)`` to the root by TorchRL's 
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -68,15 +69,20 @@ class EnvKey:
 
 
 def as_key_list(observation_key) -> list:
-    """``observation_key`` (a key, a nested tuple key or a list of keys) as a list of keys."""
-    if isinstance(observation_key, list):
-        if not observation_key:
-            raise ValueError("compile: observation_key is an empty list; give a key or a list of keys")
-        keys = [_check_key(k, "compile: each entry of observation_key") for k in observation_key]
-        if len(set(keys)) != len(keys):
-            raise ValueError(f"compile: observation_key lists a key twice: {observation_key!r}")
-        return keys
-    return [_check_key(observation_key, "compile: observation_key")]
+    """``observation_key`` (a key, a nested tuple key, or a list of keys) as a list of keys.  A list
+    from a config (YAML has no tuples) may name a nested key as a sub-list: ``[[agent, pos], velocity]``."""
+    if isinstance(observation_key, (str, tuple)):
+        return [_check_key(observation_key, "compile: observation_key")]
+    if not isinstance(observation_key, Sequence):      # a list, or an omegaconf ListConfig
+        raise ValueError(f"compile: observation_key must be a key, a nested tuple key or a list of keys, got "
+                         f"{observation_key!r}")
+    if len(observation_key) == 0:
+        raise ValueError("compile: observation_key is an empty list; give a key or a list of keys")
+    keys = [_check_key(k if isinstance(k, str) else tuple(k), "compile: each entry of observation_key")
+            for k in observation_key]
+    if len(set(keys)) != len(keys):
+        raise ValueError(f"compile: observation_key lists a key twice: {list(observation_key)!r}")
+    return keys
 
 
 def observation_keys(env) -> list:

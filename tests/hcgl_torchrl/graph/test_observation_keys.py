@@ -136,3 +136,15 @@ def test_envkey_shape_errors_name_the_fix():
         EnvKey(3)
     with pytest.raises(Exception, match="pass compile\\(env=...\\)"):
         probe(EnvKey("pixels"), SumConv()).compile(state_dim=2, action_dim=1)
+
+
+def test_observation_key_list_from_a_config_with_a_nested_key_as_sub_list():
+    from omegaconf import OmegaConf
+
+    env = CounterEnv((2,), extras=True)
+    key = OmegaConf.create({"observation_key": [["agent", "pos"], "velocity"]}).observation_key
+    pol = probe().compile(env=env, observation_key=key)
+    td = pol.wrap_env(env).rollout(2, pol, break_when_any_done=False)
+    assert td["hcgl", "phi", "out"][0, 1].tolist() == [[1, 0, 100], [1, 10, 101]]   # [i, 10 t, 100 + t]
+    with pytest.raises(ValueError, match="lists a key twice"):
+        probe().compile(env=env, observation_key=["velocity", "velocity"])

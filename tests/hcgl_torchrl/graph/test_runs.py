@@ -155,7 +155,7 @@ def test_refused_shapes_name_the_rule_and_the_fix(shape, runs, fix):
 def test_wrap_env_uses_the_compiled_runs_and_trainer_needs_gamma():
     pol = act_t().compile(env=CounterEnv((6,)), runs=3)
     assert pol.wrap_env(CounterEnv((6,))).batch_size == torch.Size([3, 2])
-    with pytest.raises(ValueError, match="num_envs = R"):
+    with pytest.raises(ValueError, match=r"wrap_env: this graph was compiled for runs=3; .*num_envs = R"):
         pol.wrap_env(CounterEnv((4,)))
     with pytest.raises(ValueError, match=r"pass Trainer\(\.\.\., gamma="):
         Trainer(GymEnv("Pendulum-v1"), act_t().compile(env=GymEnv("Pendulum-v1")), train_episodes=1,
