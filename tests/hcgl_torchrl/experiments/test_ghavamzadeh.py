@@ -158,7 +158,7 @@ def test_selector_hold_and_alarms_hand_trace():
     zero = lambda s: torch.zeros_like(s[..., :1])  # noqa: E731
     high = lambda idx: (idx >= 220).to(idx.dtype)  # noqa: E731
     pol = ghavamzadeh_graph(high, zero, zero, low_horizon=None).compile(env=env)
-    td = pol.wrap_env(env).rollout(150, pol)
+    td = pol.wrap_env(env).rollout(150, pol)[0]   # run 0 of the [1, E] mapping of the [E] env
     a, b = 1.8 * math.sin(PI / 3), 1.8 * math.cos(PI / 3)
     t = torch.arange(150, dtype=torch.float64)
     torch.testing.assert_close(td["observation"][0, :, 0], 500 + a * t)
@@ -207,7 +207,7 @@ def test_chains_drive_the_action():
     cross = lambda s: torch.full_like(s[..., :1], -0.2)  # noqa: E731
     for d, u in ((0.0, 0.1), (3.0, -0.2), (6.0, 0.1), (7.0, -0.2)):
         pol = ghavamzadeh_graph(lambda idx, d=d: torch.full_like(idx, d), plus, cross).compile(env=env)
-        td = pol.wrap_env(env).rollout(5, pol)
+        td = pol.wrap_env(env).rollout(5, pol)[0]   # run 0 of the [1, E] mapping of the [E] env
         assert td["action"][0, :, 0].tolist() == pytest.approx([u] * 5)
 
 
