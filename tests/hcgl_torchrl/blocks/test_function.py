@@ -16,7 +16,7 @@ class Keep:
 
 
 def _trace(td, key, env=(0,)):
-    return td[key][(*env, slice(None))].squeeze(-1).tolist()
+    return td[key][(0, *env, slice(None))].squeeze(-1).tolist()   # run 0 of the [1, E] mapped env
 
 
 def event_graph(learner=None):
