@@ -24,41 +24,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import gymnasium as gym  # noqa: E402
 import torch  # noqa: E402
-from torchrl.envs import EnvBase, GymWrapper  # noqa: E402
+from torchrl.envs import GymWrapper  # noqa: E402
 
 from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph  # noqa: E402
 from hcgl_torchrl.learners.torchrl_loss import sac_learner  # noqa: E402
 from hcgl_torchrl.runtime.trainer import Trainer  # noqa: E402
 
 
-class RunsEnv(EnvBase):
-    """An ``[R]`` env seen as ``[R, 1]`` (one env per run), for this script only."""
-
-    def __init__(self, base: EnvBase):
-        R = base.batch_size[0]
-        super().__init__(batch_size=torch.Size([R, 1]))
-        self.base, self.R = base, R
-        self.observation_spec = base.observation_spec.unsqueeze(1)
-        self.action_spec = base.action_spec.unsqueeze(1)
-        self.reward_spec = base.reward_spec.unsqueeze(1)
-        self.done_spec = base.done_spec.unsqueeze(1)
-        self.gamma = 0.99
-
-    def _reset(self, td):
-        return self.base.reset(None if td is None else td.reshape(self.R)).reshape(self.R, 1)
-
-    def _step(self, td):
-        return self.base.step(td.reshape(self.R)).get("next").reshape(self.R, 1)
-
-    def _set_seed(self, seed):
-        self.base.set_seed(seed)
-
-
 def make_env(R: int, seed: int):
-    """``[R]`` gymnasium vector env -> ``[R, 1]``."""
+    """``[R]`` gymnasium vector env (one Pendulum-v1 per run); ``compile(env, runs=R)`` maps it to ``[R, 1]``."""
     vec = gym.vector.SyncVectorEnv([lambda: gym.make("Pendulum-v1")] * R,
                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    env = RunsEnv(GymWrapper(vec))
+    env = GymWrapper(vec, device="cpu")
     env.set_seed(seed)
     return env
 
@@ -72,7 +49,7 @@ def run(R: int, seed: int, a) -> dict:
     g = ControlGraph()
     g.add("C", ControlBlock(L.policy, learner=L))
     g.data(STATE, "C").data("C", ACTION).reward(REWARD, "C")
-    agent = g.compile(env=env)
+    agent = g.compile(env=env, runs=R)
     tr = Trainer(env, agent, train_episodes=a.train_episodes, eval_episodes=a.eval_episodes, steps_per_batch=50,
                  gamma=1.0)
     t0 = time.perf_counter()
@@ -102,30 +79,40 @@ def main():
     p.add_argument("--utd", type=float, default=0.5, help="gradient steps per env step")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--compare", action="store_true", help="also run --runs processes of R = 1 and print the wall ratio")
-    p.add_argument("--single", action="store_true", help=argparse.SUPPRESS)   # a child of --compare
+    p.add_argument("--child-runs", type=int, default=None, help=argparse.SUPPRESS)   # a child of --compare
     p.add_argument("--quiet", action="store_true")
     a = p.parse_args()
-    if a.single:
-        print(json.dumps(run(1, a.seed, a)))
+    if a.child_runs is not None:
+        print(json.dumps(run(a.child_runs, a.seed, a)))
         return
-    one = run(a.runs, a.seed, a)
-    J = torch.tensor(one["J_final"])
-    print(f"R={a.runs} in one process: final evaluation return per run {[round(j, 1) for j in one['J_final']]}, "
-          f"mean {J.mean():.1f}; {one['train_steps_per_run']} training env steps per run "
-          f"({one['env_steps_total']} env steps in all, evaluation included), {one['updates']} updates, "
-          f"wall {one['wall_s']:.0f} s")
-    if a.compare:
-        argv = [sys.executable, __file__, "--single", "--quiet", *sys.argv[1:]]
-        argv = [x for x in argv if x != "--compare"]
-        t0 = time.perf_counter()
-        procs = [subprocess.Popen(argv + ["--seed", str(a.seed + r)], stdout=subprocess.PIPE, text=True)
-                 for r in range(a.runs)]
-        outs = [json.loads(pr.communicate()[0].strip().splitlines()[-1]) for pr in procs]
-        wall = time.perf_counter() - t0
-        Js = [o["J_final"][0] for o in outs]
-        print(f"{a.runs} processes of R=1 (seeds {a.seed}..{a.seed + a.runs - 1}, concurrently): final returns "
-              f"{[round(j, 1) for j in Js]}, mean {sum(Js) / len(Js):.1f}; wall {wall:.0f} s")
-        print(f"wall ratio (R={a.runs} in one process) / ({a.runs} processes of R=1): {one['wall_s'] / wall:.2f}")
+    if not a.compare:
+        one = run(a.runs, a.seed, a)
+        _report(f"R={a.runs} in one process", one, a)
+        return
+    # both sides as fresh processes, timed from launch to exit (imports and set-up included)
+    argv = [sys.executable, __file__, "--quiet", *[x for x in sys.argv[1:] if x != "--compare"]]
+    t0 = time.perf_counter()
+    one = json.loads(subprocess.run(argv + ["--child-runs", str(a.runs)], stdout=subprocess.PIPE, text=True,
+                                    check=True).stdout.strip().splitlines()[-1])
+    wall_one = time.perf_counter() - t0
+    _report(f"R={a.runs} in one process", one, a)
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen(argv + ["--child-runs", "1", "--seed", str(a.seed + r)], stdout=subprocess.PIPE,
+                              text=True) for r in range(a.runs)]
+    outs = [json.loads(pr.communicate()[0].strip().splitlines()[-1]) for pr in procs]
+    wall_many = time.perf_counter() - t0
+    Js = [o["J_final"][0] for o in outs]
+    print(f"{a.runs} processes of R=1 (seeds {a.seed}..{a.seed + a.runs - 1}, concurrently): final returns "
+          f"{[round(j, 1) for j in Js]}, mean {sum(Js) / len(Js):.1f}")
+    print(f"wall from launch to exit: {wall_one:.0f} s (one process) against {wall_many:.0f} s ({a.runs} processes); "
+          f"ratio {wall_one / wall_many:.2f}")
+
+
+def _report(what, res, a):
+    J = torch.tensor(res["J_final"])
+    print(f"{what}: final evaluation return per run {[round(j, 1) for j in res['J_final']]}, mean {J.mean():.1f}; "
+          f"{res['train_steps_per_run']} training env steps per run ({res['env_steps_total']} env steps in all, "
+          f"evaluation included), {res['updates']} updates, {res['wall_s']:.0f} s in the training loop")
 
 
 if __name__ == "__main__":
