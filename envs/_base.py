@@ -67,6 +67,11 @@ class BatchedEnv(EnvBase):
         dtype: floating dtype of states, actions and rewards (``torch.float32`` or ``torch.float64``).
         device: torch device.
         seed: seed of the environment's own ``torch.Generator`` (``None`` draws one from torch).
+        check_finite: refuse a NaN or infinite action with a ``ValueError`` naming the env, the batch
+            index and the step ``t`` (default ``True``).  The dynamics would turn it into a NaN state
+            while the reward stays finite, so a diverged agent would look merely bad.  The check
+            costs one reduction and one host sync per step; turn it off (``check_finite=False``)
+            where that sync costs too much, e.g. on an accelerator.
     """
 
     state_dim: int
@@ -76,8 +81,11 @@ class BatchedEnv(EnvBase):
     default_dtype: torch.dtype = torch.float32
 
     def __init__(self, batch_size: Sequence[int] | int = (1,), *, dtype: torch.dtype | None = None,
-                 device: str | torch.device = "cpu", seed: int | None = None):
+                 device: str | torch.device = "cpu", seed: int | None = None, check_finite: bool = True):
         batch_size = as_batch_size(batch_size)
+        if not isinstance(check_finite, bool):
+            raise ValueError(f"check_finite must be True or False, got {check_finite!r}")
+        self.check_finite = check_finite
         dtype = self.default_dtype if dtype is None else dtype
         if dtype not in (torch.float32, torch.float64):
             raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype!r}")
@@ -150,6 +158,24 @@ class BatchedEnv(EnvBase):
                 f"{action.dtype}. Build it with env.action_spec.rand() or cast with .to(env.dtype_)."
             )
 
+    def _check_finite_action(self, action: torch.Tensor, t: torch.Tensor) -> None:
+        """Raise on the first NaN or infinite action entry.
+
+        Fast path: one sum and one host sync per step (a NaN or inf entry makes the sum NaN or inf; a
+        sum that overflows on finite entries falls through to the exact test and passes)."""
+        if bool(torch.isfinite(action.sum())):
+            return
+        bad = ~torch.isfinite(action).all(-1)
+        if not bool(bad.any()):
+            return
+        idx = [int(i) for i in bad.nonzero()[0]]
+        where = f"(run {idx[0]}, env {idx[1]})" if len(idx) == 2 else f"{idx}"
+        raise ValueError(
+            f"{type(self).__name__}: non-finite action {action[tuple(idx)].tolist()} at batch index {where}, "
+            f"step t={int(t[tuple(idx)].reshape(-1)[0])} ({int(bad.sum())} of {bad.numel()} envs); the agent "
+            f"diverged: check its learning rate / outputs for NaN (or build the env with check_finite=False "
+            f"to step it anyway)")
+
     def _check_state(self, state: torch.Tensor) -> None:
         if state.dtype != self.dtype_ or state.shape[-1] != self.state_dim:
             raise ValueError(
@@ -181,8 +207,11 @@ class BatchedEnv(EnvBase):
         self._check_action(action)
         state = tensordict.get("observation")
         self._check_state(state)
+        t = tensordict.get("t")
+        if self.check_finite:
+            self._check_finite_action(action, t)
         next_state, reward, terminated = self._dynamics(state, action)
-        t = tensordict.get("t") + 1
+        t = t + 1
         truncated = (t >= self.horizon) & ~terminated
         return TensorDict(
             {"observation": next_state, "t": t, "reward": reward, "done": terminated | truncated,

@@ -69,7 +69,7 @@ class LQREnv(BatchedEnv):
     """Batched LQR.  Observation: the state ``x`` ``[*B, dim]``; action ``u`` ``[*B, dim]`` (unbounded)."""
 
     def __init__(self, batch_size=(1,), *, params: LQRParams | None = None, dtype=None, device="cpu",
-                 seed=None, **overrides):
+                 seed=None, check_finite: bool = True, **overrides):
         params = params or LQRParams(**overrides)
         if params.dim <= 0:
             raise ValueError(f"LQRParams.dim must be a positive int, got {params.dim}")
@@ -78,7 +78,7 @@ class LQREnv(BatchedEnv):
         self.params = params
         self.state_dim = self.action_dim = params.dim
         self.horizon, self.gamma = params.horizon, params.gamma
-        super().__init__(batch_size, dtype=dtype, device=device, seed=seed)
+        super().__init__(batch_size, dtype=dtype, device=device, seed=seed, check_finite=check_finite)
         A, B, Q, R = (m.to(self.dtype_).to(self.device) for m in params.matrices())
         self.A, self.B, self.Q, self.R = A, B, Q, R
 

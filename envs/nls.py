@@ -42,10 +42,10 @@ class NLSEnv(BatchedEnv):
     action_dim = 1
 
     def __init__(self, batch_size=(1,), *, params: NLSParams | None = None, dtype=None, device="cpu",
-                 seed=None, **overrides):
+                 seed=None, check_finite: bool = True, **overrides):
         self.params = params or NLSParams(**overrides)
         self.horizon, self.gamma = self.params.horizon, self.params.gamma
-        super().__init__(batch_size, dtype=dtype, device=device, seed=seed)
+        super().__init__(batch_size, dtype=dtype, device=device, seed=seed, check_finite=check_finite)
 
     def _initial_state(self, shape):
         p = self.params

@@ -175,7 +175,7 @@ class PreyPredatorEnv(BatchedEnv):
     """Batched prey-predator (thesis A.5).  See the module docstring for the rules.
 
     Args:
-        batch_size, dtype, device, seed: as :class:`envs._base.BatchedEnv`.
+        batch_size, dtype, device, seed, check_finite: as :class:`envs._base.BatchedEnv`.
         params: a :class:`PreyPredatorParams`; or give its fields as keyword ``overrides``
             (e.g. ``horizon=10``).
     """
@@ -184,12 +184,12 @@ class PreyPredatorEnv(BatchedEnv):
     action_dim = 2
 
     def __init__(self, batch_size=(1,), *, params: PreyPredatorParams | None = None, dtype=None,
-                 device="cpu", seed=None, **overrides):
+                 device="cpu", seed=None, check_finite: bool = True, **overrides):
         params = params or PreyPredatorParams(**overrides)
         params.validate()
         self.params = params
         self.horizon, self.gamma = params.horizon, params.gamma
-        super().__init__(batch_size, dtype=dtype, device=device, seed=seed)
+        super().__init__(batch_size, dtype=dtype, device=device, seed=seed, check_finite=check_finite)
         dt_, dev = self.dtype_, self.device
         self.n_obstacles = len(params.obstacles)
         # interior obstacles first, then the borders: segs[:n_obstacles] are the line-of-sight ones

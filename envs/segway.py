@@ -197,14 +197,14 @@ class SegwayEnv(BatchedEnv):
         batch_size: leading batch shape, e.g. ``[E]`` or ``[R, E]``.
         params: a :class:`SegwayParams`; or give its fields as keyword ``overrides``
             (e.g. ``dt=0.01, start="random"``).
-        dtype, device, seed: see :class:`envs._base.BatchedEnv`.
+        dtype, device, seed, check_finite: see :class:`envs._base.BatchedEnv`.
     """
 
     state_dim = 4
     action_dim = 1
 
     def __init__(self, batch_size=(1,), *, params: SegwayParams | None = None, dtype=None, device="cpu",
-                 seed=None, **overrides):
+                 seed=None, check_finite: bool = True, **overrides):
         if params is not None and overrides:
             raise ValueError(f"SegwayEnv: give either params or SegwayParams field overrides, not both "
                              f"(got overrides {sorted(overrides)})")
@@ -215,7 +215,7 @@ class SegwayEnv(BatchedEnv):
         p.validate()
         self.params = p
         self.horizon, self.gamma = p.horizon, p.gamma
-        super().__init__(batch_size, dtype=dtype, device=device, seed=seed)
+        super().__init__(batch_size, dtype=dtype, device=device, seed=seed, check_finite=check_finite)
         self._ws_cache: dict = {}
         self._precompute()
 

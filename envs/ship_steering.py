@@ -173,6 +173,7 @@ class ShipSteeringEnv(BatchedEnv):
         dtype: ``torch.float64`` (default) or ``torch.float32``.
         device: torch device.
         seed: seed of the environment's generator (used by the ``uniform`` start).
+        check_finite: refuse NaN / infinite actions (see :class:`envs._base.BatchedEnv`).
         params: a full :class:`ShipSteeringParams` (then ``preset`` is not used).
         **overrides: fields of :class:`ShipSteeringParams` replaced on top of the preset / ``params``,
             e.g. ``gate=((900, 920), (920, 900))`` (the ReLe gate of the big field) or ``horizon=5``.
@@ -183,7 +184,7 @@ class ShipSteeringEnv(BatchedEnv):
     default_dtype = torch.float64
 
     def __init__(self, batch_size=(1,), preset: str = "small", *, dtype=None, device="cpu", seed=None,
-                 params: ShipSteeringParams | None = None, **overrides):
+                 check_finite: bool = True, params: ShipSteeringParams | None = None, **overrides):
         if params is None:
             params = ShipSteeringParams.from_preset(preset, **overrides)
             self.preset = preset
@@ -195,7 +196,7 @@ class ShipSteeringEnv(BatchedEnv):
         params.validate()
         self.params = params
         self.horizon, self.gamma = params.horizon, params.gamma
-        super().__init__(batch_size, dtype=dtype, device=device, seed=seed)
+        super().__init__(batch_size, dtype=dtype, device=device, seed=seed, check_finite=check_finite)
         self._build_constants()
 
     # ------------------------------------------------------------------ constants

@@ -3,8 +3,9 @@
     python -m hcgl_torchrl.runtime.overlay outputs/ship_steering_small/<ts> outputs/..._flat_reps/<ts> \
         --metric J --out docs/figures/ship_small_J.png
 
-Each directory's ``metrics.csv`` gives one curve (mean over runs, 95% band); its ``summary.json``
-``exp`` names it unless ``--labels`` are given.
+Each directory's ``metrics.csv`` gives one curve (mean over runs, 95% confidence band of the mean
+from Student's t with n - 1 degrees of freedom, as ``J.png``; no band where an epoch has one run);
+its ``summary.json`` ``exp`` names it unless ``--labels`` are given.
 """
 from __future__ import annotations
 
@@ -15,11 +16,14 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
+from .outputs import t_quantile
+
 __all__ = ["read_curve", "overlay", "main"]
 
 
 def read_curve(run_dir, metric: str = "J"):
-    """``(epochs, mean, half_width_95)`` of ``metric`` over runs, from ``run_dir/metrics.csv``."""
+    """``(epochs, mean, half_width_95)`` of ``metric`` over runs, from ``run_dir/metrics.csv``: the
+    half-width is ``t_{0.975, n-1} * std / sqrt(n)`` (NaN, no band, for ``n = 1``)."""
     path = Path(run_dir) / "metrics.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{run_dir}: no metrics.csv; give the run directory of a train.py run")
@@ -35,9 +39,12 @@ def read_curve(run_dir, metric: str = "J"):
     for e in epochs:
         v = by_epoch[e]
         m = sum(v) / len(v)
-        sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
         mean.append(m)
-        half.append(1.96 * sd / math.sqrt(len(v)))
+        if len(v) < 2:
+            half.append(math.nan)
+            continue
+        sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1))
+        half.append(t_quantile(len(v) - 1) * sd / math.sqrt(len(v)))
     return epochs, mean, half
 
 

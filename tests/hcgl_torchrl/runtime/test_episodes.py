@@ -61,7 +61,7 @@ def test_overlay_reads_curves(tmp_path):
     (d / "metrics.csv").write_text("run,epoch,J,L\n0,0,-10,5\n1,0,-20,7\n0,1,-4,5\n1,1,-6,5\n")
     epochs, mean, half = read_curve(d)
     assert epochs == [0, 1] and mean == [-15.0, -5.0]
-    assert half[0] == pytest.approx(1.96 * (50 ** 0.5) / 2 ** 0.5)   # sd of (-10, -20) = sqrt(50)
+    assert half[0] == pytest.approx(12.7062 * (50 ** 0.5) / 2 ** 0.5, rel=1e-5)  # t_{0.975,1}, sd sqrt(50)
     with pytest.raises(ValueError, match="no column 'X'"):
         read_curve(d, "X")
     out = overlay([d, d], tmp_path / "o.png", labels=["a", "b"])
