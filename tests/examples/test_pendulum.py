@@ -98,3 +98,37 @@ def test_user_config_sweep(tmp_path):
         assert s["name"] == "pendulum_hcgl" and s["final"]["L_mean"] == 200.0
         assert (tmp_path / job / "transitions").is_dir()
     assert out.stdout.count("pendulum_hcgl: final J") == 2
+
+
+def _train(args, cwd):
+    return subprocess.Popen([sys.executable, "-m", "hcgl_torchrl.train", "--config-dir", "conf", *args], cwd=cwd,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+@pytest.mark.slow
+def test_sac_run_killed_and_resumed_is_exact(tmp_path):
+    """SIGKILL during epoch 2 of the SAC-low-level agent, then resume=: the same metrics.csv (J, L and
+    every learner statistic) as the uninterrupted run, so SAC's networks, optimiser, replay buffer
+    and random streams all come back exactly from the checkpoint."""
+    import signal
+    import time
+
+    args = ["+exp=pendulum_sac", "runs=2", "envs_per_run=1", "trainer.epochs=2", "trainer.train_episodes=1",
+            "trainer.eval_episodes=1", "agent.initial_size=100", "progress=false"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    out = _train([*args, f"hydra.run.dir={full}"], EXAMPLES).communicate(timeout=300)[0]
+    assert (full / "summary.json").is_file(), out[-2000:]
+    p = _train([*args, f"hydra.run.dir={part}"], EXAMPLES)
+    ck, t0 = part / "checkpoints" / "epoch_0001.pt", time.time()
+    while not ck.exists() and p.poll() is None and time.time() - t0 < 300:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.communicate()
+    assert not (part / "summary.json").exists(), "the run ended before the kill"
+    p = _train([f"resume={part}", f"hydra.run.dir={tmp_path / 'resume_log'}"], EXAMPLES)
+    out = p.communicate(timeout=300)[0]
+    assert p.returncode == 0, out[-2000:]
+    metrics = (full / "metrics.csv").read_text()
+    assert "C_L/loss_qvalue" in metrics.splitlines()[0]
+    assert [r.split(",")[-1] for r in metrics.splitlines()[-2:]] != ["", ""]   # SAC did update
+    assert (part / "metrics.csv").read_text() == metrics
