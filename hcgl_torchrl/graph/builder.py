@@ -114,6 +114,7 @@ class ControlGraph:
 
         check_env_key_edges(self.edges)
         lay = env_layout(env, runs, observation_key, self.edges, state_dim, action_dim, dtype)
+        self._check_runs(lay.runs)
         self._as_state_view()._check_endpoints()
         chain_of = self._check_selectors()
         inputs, rewards, alarms = self._collect_edges(chain_of)
@@ -135,6 +136,17 @@ class ControlGraph:
         return view
 
     # ------------------------------------------------------------------ validation steps
+    def _check_runs(self, runs):
+        """Policies and learners built for ``n_runs`` runs must meet an env mapped to as many."""
+        for n, b in self.blocks.items():
+            for what in ("policy", "learner"):
+                R = getattr(getattr(b, what, None), "n_runs", None)
+                if runs is not None and isinstance(R, int) and R != runs:
+                    raise ShapeMismatchError(
+                        f"block {n!r}: its {what} {type(getattr(b, what)).__name__} has n_runs={R}, but the env maps "
+                        f"to {runs} run(s); pass compile(env=env, runs={R}) (the env then needs {R} x E sub-envs) "
+                        f"or build the {what} with n_runs={runs}")
+
     def _check_endpoints(self):
         known = set(self.blocks) | set(K.INTERFACES)
         for e in self.edges:

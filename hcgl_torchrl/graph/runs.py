@@ -52,7 +52,7 @@ def runs_batch_size(batch_size, runs: int | None = None) -> torch.Size:
         R = 1 if runs is None else runs
         if bs[0] % R:
             raise ValueError(f"as_runs_env: an [E] env is split into runs=R equal groups of E // R, but E = "
-                             f"{bs[0]} is not divisible by runs={R}; build the env with num_envs = R * E "
+                             f"{bs[0]} is not divisible by runs={R}; build the env with num_envs = runs * envs_per_run "
                              f"(e.g. {R * max(1, bs[0] // R)})")
         return torch.Size([R, bs[0] // R])
     if len(bs) == 0:

@@ -137,7 +137,7 @@ def test_pendulum_unbatched_trainer_matches_gymnasium():
 
 @pytest.mark.parametrize("shape,runs,fix", [
     ((2, 2, 2), None, "flatten it"),
-    ((6,), 4, "num_envs = R * E"),
+    ((6,), 4, "num_envs = runs * envs_per_run"),
     ((), 2, "SerialEnv(2"),
     ((2, 3), 3, "batch_size=[3, E]"),
     ((4,), 0, "positive int"),
@@ -155,7 +155,7 @@ def test_refused_shapes_name_the_rule_and_the_fix(shape, runs, fix):
 def test_wrap_env_uses_the_compiled_runs_and_trainer_needs_gamma():
     pol = act_t().compile(env=CounterEnv((6,)), runs=3)
     assert pol.wrap_env(CounterEnv((6,))).batch_size == torch.Size([3, 2])
-    with pytest.raises(ValueError, match=r"wrap_env: this graph was compiled for runs=3; .*num_envs = R"):
+    with pytest.raises(ValueError, match=r"wrap_env: this graph was compiled for runs=3; .*num_envs = runs \* envs_per_run"):
         pol.wrap_env(CounterEnv((4,)))
     with pytest.raises(ValueError, match=r"pass Trainer\(\.\.\., gamma="):
         Trainer(GymEnv("Pendulum-v1"), act_t().compile(env=GymEnv("Pendulum-v1")), train_episodes=1,
@@ -175,3 +175,21 @@ def test_fused_and_stock_transforms_agree_on_a_mapped_env():
         torch.testing.assert_close(a[key], b[key], msg=str(key))
     # 6 cycles: h = 2 envs start at cycles 0, 2, 4, h = 3 envs at 0, 3
     assert a["is_init"][..., 0].sum(-1).tolist() == [[3, 2], [3, 2]]
+
+
+def test_learner_runs_must_match_the_env_runs():
+    """A learner built for 4 runs on an env mapped to 1 run is refused at compile, with the fix."""
+    from hcgl_torchrl import REWARD, ControlBlock
+    from hcgl_torchrl.graph import ShapeMismatchError
+    from hcgl_torchrl.learners import GPOMDP, FixedStep
+    from hcgl_torchrl.policies import GaussianPolicy
+
+    pol = GaussianPolicy(2, 1, std=1.0, n_runs=4, seed=0)
+    g = ControlGraph()
+    g.add("C", ControlBlock(pol, learner=GPOMDP(pol, n_episodes=1, step=FixedStep(0.1))))
+    g.data(STATE, "C").data("C", ACTION).reward(REWARD, "C")
+    env = CounterEnv([8])
+    with pytest.raises(ShapeMismatchError, match=r"block 'C': its policy GaussianPolicy has n_runs=4, but the env "
+                                                 r"maps to 1 run\(s\); pass compile\(env=env, runs=4\)"):
+        g.compile(env=env)
+    assert g.compile(env=env, runs=4).env_batch == torch.Size([4, 2])
