@@ -51,7 +51,9 @@ trainer:
 
 hydra:
   run:
-    dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}
+    # One folder per run: the timestamp, the seed and the process id (two runs started in the same
+    # second never share a folder; a fresh run refuses a folder that already holds a run).
+    dir: outputs/${name}/${now:%Y-%m-%d_%H-%M-%S}_seed${seed}_${hcgl_pid:}
   sweep:
     dir: multirun/${name}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}

@@ -16,11 +16,14 @@ graph's run mapping takes them); J's discount is ``cfg.gamma`` or else the env's
 attribute. ``cfg.agent`` is called as ``factory(runs=runs, seed=seed + 1, **its keys)`` and returns
 a ``ControlGraph``. Each breach stops with a one-line error before the training starts.
 
-Outputs go to Hydra's run directory (``outputs/<name>/<timestamp>/``): ``metrics.csv`` (run, epoch,
+Outputs go to Hydra's run directory (``outputs/<name>/<timestamp>_seed<seed>_<pid>/``: the seed and
+the process id keep runs started in the same second apart; a fresh run refuses a directory that
+already holds a run): ``metrics.csv`` (run, epoch,
 J, L, learner statistics), ``summary.json``, ``J.png`` / ``L.png``, ``graph.mmd`` / ``graph.dot``,
 ``checkpoints/``, ``transitions/`` (the last evaluation epoch as a TensorDict replay buffer) and the
 TorchRL logger's files under ``logs/``.  ``resume=<run dir>`` continues a run from its last
-checkpoint in that directory; the result equals an uninterrupted run with the same seed.
+checkpoint in that directory; the result equals an uninterrupted run with the same seed, and
+outputs the interrupted run had not finished (``transitions/``) are completed.
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ import inspect
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import hydra
@@ -44,7 +48,15 @@ from hcgl_torchrl.runtime.trainer import Trainer
 #: The repository's ``conf/`` (next to the package in a checkout, as ``pip install -e .`` leaves it).
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
-__all__ = ["CONF_DIR", "check_config", "observation_key", "env_gamma", "make_env", "build", "run", "main", "cli"]
+#: Resolver of ``hydra.run.dir`` in ``conf/config.yaml``: this process's id, so that two runs started
+#: in the same second (same timestamp, same seed) never share a directory.
+OmegaConf.register_new_resolver("hcgl_pid", lambda: os.getpid(), replace=True, use_cache=True)
+
+#: The W&B run id of a run directory, read by ``resume=`` to continue the same W&B run.
+WANDB_ID = "wandb_id.txt"
+
+__all__ = ["CONF_DIR", "WANDB_ID", "check_config", "check_fresh_run_dir", "learner_scalars", "observation_key",
+           "env_gamma", "make_env", "build", "run", "main", "cli"]
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -239,6 +251,9 @@ def build(cfg: DictConfig):
 
 
 def make_logger(cfg: DictConfig, run_dir: Path):
+    """The TorchRL logger of ``cfg.logger.backend``.  For W&B, the resolved config is logged as the
+    run's hyperparameters and the run id is kept in ``<run dir>/wandb_id.txt``: a resumed run passes
+    it to ``wandb.init`` (``id=``, ``resume="allow"``) and continues the same W&B run."""
     from torchrl.record.loggers import CSVLogger
 
     if cfg.logger.backend == "csv":
@@ -247,8 +262,32 @@ def make_logger(cfg: DictConfig, run_dir: Path):
 
     if cfg.logger.get("offline", True):
         os.environ.setdefault("WANDB_MODE", "offline")
-    return WandbLogger(exp_name=cfg.name, project=cfg.logger.project, offline=cfg.logger.get("offline", True),
-                       save_dir=str(run_dir))
+    id_file = Path(run_dir) / WANDB_ID
+    run_id = id_file.read_text().strip() if id_file.is_file() else None
+    logger = WandbLogger(exp_name=cfg.name, project=cfg.logger.project, offline=cfg.logger.get("offline", True),
+                         save_dir=str(run_dir), id=run_id, resume="allow")
+    if run_id is None:
+        RunDir(run_dir).write_text(WANDB_ID, logger.experiment.id + "\n")
+    logger.log_hparams(OmegaConf.to_container(cfg, resolve=True))
+    return logger
+
+
+def learner_scalars(learner_stats: dict) -> dict[str, float]:
+    """``{"<block>/<stat>": mean over runs}`` of an epoch's learner statistics, as the logger gets them.
+    A run whose learner did not update this epoch reports NaN: the mean is over the runs that did
+    (``nanmean``), NaN only when none did."""
+    return {f"{blk}/{k}": float(torch.as_tensor(v, dtype=torch.float64).nanmean())
+            for blk, stats in learner_stats.items() for k, v in stats.items()}
+
+
+def check_fresh_run_dir(run_dir: Path) -> None:
+    """A fresh run (no ``resume=``) never writes into a directory that already holds a run (its
+    ``config.yaml``, ``checkpoints/`` or ``metrics.csv``): one-line error naming the directory and
+    the two fixes.  Hydra's own ``.hydra/`` and log files do not count."""
+    used = [n for n in ("config.yaml", "checkpoints", "metrics.csv") if (Path(run_dir) / n).exists()]
+    if used:
+        raise ValueError(f"run directory {run_dir} already holds a run ({', '.join(used)}); continue it with "
+                         f"resume={run_dir}, or start a fresh run elsewhere with hydra.run.dir=<new dir>")
 
 
 def summary(cfg, history, env_steps, wall_s, cpu_s, gamma) -> dict:
@@ -284,13 +323,21 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         env, agent, history = state["env"], state["agent"], state["history"]
         env_steps, wall_prev = state["env_steps"], state["wall_s"]
         cpu_prev = state.get("cpu_s", 0.0)   # older checkpoints did not record it
+        eval_batches = state.get("eval_batches") or []   # the final epoch's, for transitions/
+        if (cfg.trainer.save_transitions and state["epoch"] == cfg.trainer.epochs and not eval_batches
+                and not (run_dir / "transitions").exists()):
+            warnings.warn(f"resume={resume}: transitions/ is missing and the final checkpoint (from an older "
+                          f"version) does not hold its batches; start a fresh run to write it", stacklevel=2)
     else:
+        check_fresh_run_dir(run_dir)
         torch.set_num_threads(cfg.threads)
         env, agent = build(cfg)
-        history, env_steps, wall_prev, cpu_prev = [], 0, 0.0, 0.0
+        history, env_steps, wall_prev, cpu_prev, eval_batches = [], 0, 0.0, 0.0, []
     gamma = _gamma(cfg, env)
     out = RunDir(run_dir)
-    if not cfg.resume:
+    if cfg.resume:
+        out.remove_stray_transitions()   # a save interrupted before its rename
+    else:
         out.write_text("config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     out.write_text("graph.mmd", agent.to_mermaid())
     out.write_text("graph.dot", agent.to_dot())
@@ -301,6 +348,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                       synchronous=bool(cfg.trainer.get("synchronous") or False),
                       freeze=OmegaConf.to_container(cfg.trainer.freeze) if cfg.trainer.get("freeze") else None)
     trainer.env_steps = env_steps
+    trainer.last_eval_batches = eval_batches
     logger = make_logger(cfg, run_dir)
     t0, c0 = time.perf_counter(), time.process_time()
     epochs = cfg.trainer.epochs
@@ -316,13 +364,15 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         history.append(res)
         logger.log_scalar("J_mean", float(res.J.mean()), step=epoch)
         logger.log_scalar("L_mean", float(res.L.mean()), step=epoch)
-        for blk, stats in res.learner_stats.items():
-            for k, v in stats.items():
-                logger.log_scalar(f"{blk}/{k}", float(torch.as_tensor(v).mean()), step=epoch)
+        for key, v in learner_scalars(res.learner_stats).items():
+            logger.log_scalar(key, v, step=epoch)
         out.write_metrics(history)
         wall, cpu = wall_prev + time.perf_counter() - t0, cpu_prev + time.process_time() - c0
+        # the final checkpoint keeps the batches transitions/ is made of: a run killed before
+        # transitions/ is in place writes it on resume, without re-running anything
         out.save_checkpoint({"epoch": epoch, "history": history, "env": env, "agent": agent,
-                             "env_steps": trainer.env_steps, "wall_s": wall, "cpu_s": cpu})
+                             "env_steps": trainer.env_steps, "wall_s": wall, "cpu_s": cpu,
+                             **({"eval_batches": trainer.last_eval_batches} if keep else {})})
         if bar is not None:
             bar.update(1)
             bar.set_postfix(J=f"{float(res.J.mean()):.2f}", L=f"{float(res.L.mean()):.1f}")
@@ -334,6 +384,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     s = summary(cfg, history, trainer.env_steps, wall, cpu, gamma)
     out.write_summary(s)
     out.plot_curves(history, title=cfg.name)
+    if cfg.logger.backend == "wandb":
+        logger.experiment.finish()
     return s
 
 

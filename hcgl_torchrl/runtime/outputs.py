@@ -30,6 +30,9 @@ CHECKPOINT = "checkpoints/last.pt"
 CHECKSUMS = "checksums.json"
 CHECKSUM_FORMAT = "hcgl-buffer-checksums/1"
 CHECKSUM_ALGORITHM = "sha256"
+#: Test-only: seconds :meth:`RunDir.save_transitions` sleeps before renaming the finished temporary
+#: folder into place, so that a test can kill the process at that moment (never set it otherwise).
+SLEEP_BEFORE_RENAME = "HCGL_TEST_SLEEP_BEFORE_TRANSITIONS_RENAME"
 
 
 class CheckpointError(RuntimeError):
@@ -174,9 +177,24 @@ class RunDir:
         shutil.rmtree(tmp, ignore_errors=True)
         rb.dumps(tmp)
         _atomic_write_text(tmp / CHECKSUMS, json.dumps(buffer_checksums(tmp), indent=1) + "\n")
+        if os.environ.get(SLEEP_BEFORE_RENAME):   # test-only hook (tests/faults): a kill lands here
+            import time
+
+            time.sleep(float(os.environ[SLEEP_BEFORE_RENAME]))
         shutil.rmtree(out, ignore_errors=True)
         os.replace(tmp, out)
         return out
+
+    def remove_stray_transitions(self, name: str = "transitions") -> bool:
+        """Delete ``.<name>.tmp``, the folder a :meth:`save_transitions` killed before its rename
+        leaves behind; returns whether there was one.  Called when a run is resumed."""
+        import shutil
+
+        tmp = self.path / f".{name}.tmp"
+        if not tmp.exists():
+            return False
+        shutil.rmtree(tmp)
+        return True
 
 
 def t_band(values: torch.Tensor, dim: int = -1, level: float = 0.95) -> torch.Tensor | None:
