@@ -228,7 +228,7 @@ class LossLearner:
         batch = self._on_policy_batch(rows, per_run, n)
         with torch.no_grad(), self.update_rng:
             self.loss_module.value_estimator(batch)
-        R, mb = self.n_runs, self.batch_size
+        mb = self.batch_size
         for _ in range(self.epochs):
             perm = torch.randperm(n, generator=self._perm)
             for j in range(0, n, mb):
