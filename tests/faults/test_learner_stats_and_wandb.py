@@ -3,6 +3,7 @@ W&B logger records the resolved config as hyperparameters and a resumed run cont
 W&B run (its id kept in ``<run dir>/wandb_id.txt``).  W&B runs offline: no network."""
 import math
 import sys
+import time
 from pathlib import Path
 
 import torch
@@ -38,6 +39,7 @@ def test_wandb_logs_hparams_and_resume_continues_the_run(tmp_path, monkeypatch):
     record = (first[0] / f"run-{run_id}.wandb").read_bytes()   # the run's records hold the config as JSON
     assert b'"steps_per_batch":77' in record and b'"eval_episodes":4' in record
 
+    time.sleep(1.1)   # W&B names offline folders by the second: two segments in one second would share one
     train.run(cfg_for([f"resume={tmp_path}"]), tmp_path)
     segments = sorted((tmp_path / "wandb").glob("offline-run-*"))
     assert len(segments) == 2 and {d.name.rsplit("-", 1)[1] for d in segments} == {run_id}
