@@ -68,7 +68,8 @@ def make_agent(runs, seed=0):
 
 
 def main(argv=None, agent_factory=make_agent, description=__doc__):
-    p = argparse.ArgumentParser(description=description.splitlines()[0])
+    p = argparse.ArgumentParser(description=description.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--runs", type=int, default=2)
     p.add_argument("--envs", type=int, default=4, help="environments per run")
     p.add_argument("--epochs", type=int, default=10)

@@ -35,7 +35,8 @@ class TrackingFeatures(nn.Module):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--runs", type=int, default=4)
     p.add_argument("--envs", type=int, default=4)
     p.add_argument("--epochs", type=int, default=20)
@@ -55,7 +56,7 @@ def main(argv=None):
     cmd = ["--data", str(data), "--features", str(HERE / "conf" / "irl" / "pendulum_tracking.yaml"),
            "--gamma", "0.99", "--obs-key", "hcgl.C_L.in", "--action-key", "hcgl.C_L.out",
            "--next-obs-key", "hcgl.C_L.in", "--out", str(Path(a.out) / "irl")]
-    print("python -m irl.cli " + " ".join(cmd))
+    print(f"PYTHONPATH={HERE} python -m irl.cli " + " ".join(cmd))   # the features YAML names this module
     from irl.cli import main as irl_main
 
     return irl_main(cmd)
