@@ -26,8 +26,11 @@ observation_key: observation
 dtype: null
 # torch intra-op threads; 1 is fastest for element-wise work on a few thousand envs on 2 cores.
 threads: 1
-# Path of an earlier run directory to continue from its last checkpoint (null: a fresh run).
+# Path of an earlier run directory to continue from its last checkpoint (null: a fresh run). The run
+# continues as its config.yaml says: other overrides are refused, except threads, progress, resume_epoch.
 resume: null
+# With resume: the epoch whose checkpoint (checkpoints/epoch_NNNN.pt) to continue from; null: the last.
+resume_epoch: null
 # Show a progress bar over epochs.
 progress: true
 

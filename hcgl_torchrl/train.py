@@ -27,11 +27,11 @@ outputs the interrupted run had not finished (``transitions/``) are completed.
 """
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import hydra
@@ -41,8 +41,10 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from hcgl_torchrl.runtime.contract import (_check_observation_keys, _factory, _gamma, _instantiate, env_gamma,
                                            make_env, observation_key)
+from hcgl_torchrl.runtime.checkpoint import RUNTIME_KEYS, CheckpointError, config_diff, config_hash
 from hcgl_torchrl.runtime.outputs import RunDir
-from hcgl_torchrl.runtime.trainer import Trainer
+from hcgl_torchrl.runtime.state import StateMismatchError, load_state, state_of
+from hcgl_torchrl.runtime.trainer import EpochResult, Trainer
 
 #: The repository's ``conf/`` (next to the package in a checkout, as ``pip install -e .`` leaves it).
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -55,7 +57,7 @@ OmegaConf.register_new_resolver("hcgl_pid", lambda: os.getpid(), replace=True, u
 WANDB_ID = "wandb_id.txt"
 
 __all__ = ["CONF_DIR", "WANDB_ID", "check_config", "check_fresh_run_dir", "learner_scalars", "observation_key",
-           "env_gamma", "make_env", "build", "run", "main", "cli"]
+           "env_gamma", "make_env", "build", "restore", "check_resume_overrides", "checkpoint_content", "run", "main", "cli"]
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -81,6 +83,8 @@ def check_config(cfg: DictConfig) -> None:
     need("trainer.eval_episodes", lambda v: is_int(v) and v > 0, "a positive int")
     need("trainer.steps_per_batch", lambda v: is_int(v) and v > 0, "a positive int")
     need("trainer.synchronous", lambda v: v is None or isinstance(v, bool), "true or false")  # None: a run dir from before it
+    need("resume_epoch", lambda v: v is None or (is_int(v) and v >= 0),
+         "null (the last checkpoint) or an epoch >= 0 whose checkpoints/epoch_NNNN.pt resume continues from")
     need("dtype", lambda v: v in (None, "float32", "float64"), "null, float32 or float64")
     need("logger.backend", lambda v: v in ("csv", "wandb"), "csv or wandb (logger=csv|wandb)")
 
@@ -141,6 +145,84 @@ def check_fresh_run_dir(run_dir: Path) -> None:
                          f"resume={run_dir}, or start a fresh run elsewhere with hydra.run.dir=<new dir>")
 
 
+def checkpoint_content(cfg, epoch, history, env, agent, env_steps, wall_s, cpu_s, eval_batches=None) -> dict:
+    """What ``checkpoints/epoch_NNNN.pt`` holds (:mod:`~hcgl_torchrl.runtime.checkpoint`): data only,
+    env and agent as their state, rebuilt from ``config`` on resume."""
+    config = OmegaConf.to_container(cfg, resolve=True)
+    return {"epoch": int(epoch), "config": config, "config_hash": config_hash(config),
+            "history": [dataclasses.asdict(h) for h in history], "env_steps": int(env_steps),
+            "wall_s": float(wall_s), "cpu_s": float(cpu_s), "state": state_of({"env": env, "agent": agent}),
+            "eval_batches": state_of(list(eval_batches or []))}
+
+
+def _run_config(run_dir: Path) -> DictConfig:
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        raise CheckpointError(f"resume={run_dir}: no {path}; give the run directory of an earlier train.py run "
+                              f"(it holds config.yaml and checkpoints/last.pt)")
+    return OmegaConf.load(path)
+
+
+def restore(run_dir, epoch: int | None = None, cfg: DictConfig | None = None) -> dict:
+    """Env, agent, history and counters of ``run_dir``'s checkpoint of ``epoch`` (``None``: the last),
+    rebuilt from the run's ``config.yaml`` (or ``cfg``) and loaded with the checkpoint's state.
+    Refuses (:class:`CheckpointError`) a checkpoint whose config is not the run's, naming the keys
+    that differ, or whose state does not fit the rebuilt objects."""
+    run_dir = Path(run_dir)
+    cfg = _run_config(run_dir) if cfg is None else cfg
+    try:
+        content = RunDir.load_checkpoint(run_dir, epoch)
+    except CheckpointError as err:
+        raise CheckpointError(f"resume={run_dir}: {err}") from None
+    name = run_dir / "checkpoints" / ("last.pt" if epoch is None else f"epoch_{epoch:04d}.pt")
+    mine = OmegaConf.to_container(cfg, resolve=True)
+    if content["config_hash"] != config_hash(mine) or content["config_hash"] != config_hash(content["config"]):
+        diff = config_diff(content["config"], mine)
+        raise CheckpointError(f"resume={run_dir}: {name} was written by another experiment than the run's "
+                              f"config.yaml ({'; '.join(diff[:4]) or 'its config hash differs'}"
+                              f"{' ...' if len(diff) > 4 else ''}; checkpoint vs run): resume the run directory it "
+                              f"was written in")
+    env, agent = build(cfg)
+    try:
+        load_state({"env": env, "agent": agent}, content["state"])
+    except StateMismatchError as err:
+        raise CheckpointError(f"resume={run_dir}: the state in {name} does not fit the env and agent built from "
+                              f"config.yaml ({err}); the code of a component changed since the checkpoint was "
+                              f"written: resume with that version, or start a fresh run") from None
+    return {"epoch": content["epoch"], "env": env, "agent": agent,
+            "history": [EpochResult(**h) for h in content["history"]], "env_steps": content["env_steps"],
+            "wall_s": content["wall_s"], "cpu_s": content["cpu_s"],
+            "eval_batches": load_state(None, content["eval_batches"])}
+
+
+def _given(overrides, key: str) -> bool:
+    return any(o.lstrip("+~").split("=", 1)[0] == key for o in overrides or [])
+
+
+def check_resume_overrides(overrides: list[str], cfg: DictConfig, run_cfg: DictConfig, run_dir) -> None:
+    """``resume=`` continues a run as its ``config.yaml`` says: an override that would change it is
+    refused, naming it (one that repeats the run's value passes); ``threads``, ``progress`` and
+    ``resume_epoch`` are how the segment runs and apply; ``hydra.*`` keys are Hydra's own."""
+    plain = lambda v: OmegaConf.to_container(v, resolve=True) if isinstance(v, (DictConfig, ListConfig)) else v  # noqa: E731
+    for o in overrides:
+        key = o.lstrip("+~").split("=", 1)[0]
+        if key in RUNTIME_KEYS or key.startswith("hydra.") or key == "hydra":
+            continue
+        new, old = plain(OmegaConf.select(cfg, key)), plain(OmegaConf.select(run_cfg, key))
+        if new is None and old is None:      # a group choice (exp=, env=...): compare what it composes
+            diff = config_diff(plain(run_cfg), plain(cfg))
+            if not diff:
+                continue
+            what = f"; it composes another config ({'; '.join(diff[:3])}; run vs given)"
+        elif new == old:
+            continue
+        else:
+            what = f" ({key} is {old!r} in the run)"
+        raise ValueError(f"resume={run_dir} continues the run as its config.yaml says; the override `{o}` would "
+                         f"change it{what}: drop it, or start a fresh run with it (with resume=, only threads=, "
+                         f"progress= and resume_epoch= apply)")
+
+
 def summary(cfg, history, env_steps, wall_s, cpu_s, gamma) -> dict:
     """``summary.json``: the final epoch, the J curve, wall and CPU seconds (this process's, summed
     over resumed segments; CPU below wall means the run shared its cores), env steps and their rate."""
@@ -155,30 +237,29 @@ def summary(cfg, history, env_steps, wall_s, cpu_s, gamma) -> dict:
     }
 
 
-def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Run (or, with ``resume``, continue) one experiment into ``run_dir``; returns the summary."""
+def run(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None) -> dict:
+    """Run (or, with ``resume``, continue) one experiment into ``run_dir``; returns the summary.
+    ``overrides``: the command line's (Hydra's ``overrides.task``), checked against the run's config
+    with ``resume`` (:func:`check_resume_overrides`); ``None`` skips that check."""
     if "irl" in cfg:  # IRL experiments (conf/exp/irl_*.yaml) run offline in irl/, see docs/irl.md
         from irl.experiments import run as run_irl
 
         return run_irl(cfg, run_dir)
     check_config(cfg)
     if cfg.resume:
-        state = RunDir.load_checkpoint(cfg.resume)   # clear error if there is none
-        run_dir = Path(cfg.resume)
-        resume = cfg.resume
-        cfg = OmegaConf.load(run_dir / "config.yaml")  # a resumed run is the same experiment
-        cfg.resume = resume
-        if "name" not in cfg and "exp" in cfg:         # a run directory from before the key was `name`
-            cfg.name = cfg.exp
+        resume = Path(cfg.resume)
+        run_cfg = _run_config(resume)
+        if overrides:
+            check_resume_overrides(overrides, cfg, run_cfg, resume)
+        for key in RUNTIME_KEYS:            # how this segment runs: the command line's, or the run's
+            if key in ("resume", "resume_epoch") or _given(overrides, key):
+                run_cfg[key] = cfg[key]
+        cfg, run_dir = run_cfg, resume
         torch.set_num_threads(cfg.threads)
+        state = restore(resume, cfg.resume_epoch, cfg)
         env, agent, history = state["env"], state["agent"], state["history"]
-        env_steps, wall_prev = state["env_steps"], state["wall_s"]
-        cpu_prev = state.get("cpu_s", 0.0)   # older checkpoints did not record it
-        eval_batches = state.get("eval_batches") or []   # the final epoch's, for transitions/
-        if (cfg.trainer.save_transitions and state["epoch"] == cfg.trainer.epochs and not eval_batches
-                and not (run_dir / "transitions").exists()):
-            warnings.warn(f"resume={resume}: transitions/ is missing and the final checkpoint (from an older "
-                          f"version) does not hold its batches; start a fresh run to write it", stacklevel=2)
+        env_steps, wall_prev, cpu_prev = state["env_steps"], state["wall_s"], state["cpu_s"]
+        eval_batches = state["eval_batches"]   # the final epoch's, for transitions/
     else:
         check_fresh_run_dir(run_dir)
         torch.set_num_threads(cfg.threads)
@@ -188,6 +269,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     out = RunDir(run_dir)
     if cfg.resume:
         out.remove_stray_transitions()   # a save interrupted before its rename
+        out.write_metrics(history)       # resume_epoch= may continue from before the last epoch
     else:
         out.write_text("config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     out.write_text("graph.mmd", agent.to_mermaid())
@@ -196,7 +278,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     trainer = Trainer(env, agent, train_episodes=cfg.trainer.train_episodes, eval_episodes=cfg.trainer.eval_episodes,
                       steps_per_batch=cfg.trainer.steps_per_batch, gamma=gamma,
                       max_batches_per_phase=cfg.trainer.max_batches_per_phase,
-                      synchronous=bool(cfg.trainer.get("synchronous") or False),
+                      synchronous=cfg.trainer.synchronous,
                       freeze=OmegaConf.to_container(cfg.trainer.freeze) if cfg.trainer.get("freeze") else None)
     trainer.env_steps = env_steps
     trainer.last_eval_batches = eval_batches
@@ -221,9 +303,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         wall, cpu = wall_prev + time.perf_counter() - t0, cpu_prev + time.process_time() - c0
         # the final checkpoint keeps the batches transitions/ is made of: a run killed before
         # transitions/ is in place writes it on resume, without re-running anything
-        out.save_checkpoint({"epoch": epoch, "history": history, "env": env, "agent": agent,
-                             "env_steps": trainer.env_steps, "wall_s": wall, "cpu_s": cpu,
-                             **({"eval_batches": trainer.last_eval_batches} if keep else {})})
+        out.save_checkpoint(checkpoint_content(cfg, epoch, history, env, agent, trainer.env_steps, wall, cpu,
+                                               trainer.last_eval_batches if keep else None))
         if bar is not None:
             bar.update(1)
             bar.set_postfix(J=f"{float(res.J.mean()):.2f}", L=f"{float(res.L.mean()):.1f}")
@@ -243,7 +324,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> float | None:
     """Hydra entry point: run ``cfg`` into Hydra's run directory and print one summary line."""
-    s = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    s = run(cfg, Path(HydraConfig.get().runtime.output_dir), overrides=list(HydraConfig.get().overrides.task))
     if "irl" in cfg:
         from irl.experiments import report
 

@@ -73,7 +73,7 @@ def test_impossible_values(override, key, tmp_path):
 
 def test_resume_without_checkpoint(tmp_path):
     from hcgl_torchrl.runtime.outputs import CheckpointError
-    with pytest.raises(CheckpointError, match=r"no checkpoint at .*checkpoints/last.pt"):
+    with pytest.raises(CheckpointError, match=r"resume=.*: no .*config.yaml"):
         train.run(cfg_for(["+exp=smoke", f"resume={tmp_path}"]), tmp_path / "new")
 
 
@@ -107,8 +107,8 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
         time.sleep(0.05)
     p.send_signal(signal.SIGKILL)
     p.communicate()
-    import torch
-    killed = torch.load(part / "checkpoints/last.pt", weights_only=False)
+    from hcgl_torchrl.runtime.outputs import RunDir
+    killed = RunDir.load_checkpoint(part)
     assert killed["epoch"] < 6, "run ended before the kill"
     p = _cli([f"resume={part}", f"hydra.run.dir={tmp_path / 'resume_log'}"], tmp_path)
     out = p.communicate(timeout=300)[0]

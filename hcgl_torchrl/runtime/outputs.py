@@ -20,8 +20,10 @@ import re
 import warnings
 from pathlib import Path
 
-import cloudpickle
 import torch
+
+from . import checkpoint
+from .checkpoint import CheckpointError
 
 __all__ = ["RunDir", "CheckpointError", "BufferIntegrityError", "UncheckedBufferWarning", "buffer_checksums",
            "check_buffer_folder", "load_transitions", "t_band", "t_quantile"]
@@ -33,10 +35,6 @@ CHECKSUM_ALGORITHM = "sha256"
 #: Test-only: seconds :meth:`RunDir.save_transitions` sleeps before renaming the finished temporary
 #: folder into place, so that a test can kill the process at that moment (never set it otherwise).
 SLEEP_BEFORE_RENAME = "HCGL_TEST_SLEEP_BEFORE_TRANSITIONS_RENAME"
-
-
-class CheckpointError(RuntimeError):
-    pass
 
 
 class BufferIntegrityError(ValueError):
@@ -125,33 +123,18 @@ class RunDir:
             _atomic_write_bytes(self.path / f"{name}.png", buf.getvalue())
 
     # ------------------------------------------------------------------ checkpoints
-    def save_checkpoint(self, state: dict) -> None:
-        """Everything needed to continue exactly: agent (policies, learners, generators), env, history."""
-        buf = io.BytesIO()
-        torch.save(state, buf, pickle_module=cloudpickle)
-        data = buf.getvalue()
-        _atomic_write_bytes(self.path / f"checkpoints/epoch_{state['epoch']:04d}.pt", data)
+    def save_checkpoint(self, content: dict) -> None:
+        """``content`` (plain data, :mod:`~.checkpoint`) as ``checkpoints/epoch_NNNN.pt`` and
+        ``checkpoints/last.pt``, each written to a temporary name and renamed."""
+        data = checkpoint.encode(content)
+        _atomic_write_bytes(self.path / f"checkpoints/epoch_{content['epoch']:04d}.pt", data)
         _atomic_write_bytes(self.path / CHECKPOINT, data)
 
     @staticmethod
     def load_checkpoint(run_dir, epoch: int | None = None) -> dict:
-        """The last checkpoint of ``run_dir`` or, with ``epoch``, that epoch's (``checkpoints/epoch_NNNN.pt``)."""
-        if epoch is not None:
-            path = Path(run_dir) / "checkpoints" / f"epoch_{epoch:04d}.pt"
-            if not path.is_file():
-                have = sorted(p.stem for p in path.parent.glob("epoch_*.pt"))
-                raise FileNotFoundError(f"no checkpoint for epoch {epoch} in {run_dir} "
-                                        f"(it has: {', '.join(have) or 'none'})")
-            return torch.load(path, weights_only=False)
-        path = Path(run_dir) / CHECKPOINT
-        if not path.is_file():
-            raise CheckpointError(f"resume={run_dir}: no checkpoint at {path}; give the run directory of an "
-                                  f"earlier train.py run (it holds checkpoints/last.pt)")
-        try:
-            return torch.load(path, weights_only=False)
-        except Exception as err:  # noqa: BLE001 - a truncated or foreign file
-            raise CheckpointError(f"resume={run_dir}: {path} is not a readable checkpoint ({err}); resume from an "
-                                  f"earlier epoch's file in {path.parent}") from err
+        """The checked content of the last checkpoint of ``run_dir`` or, with ``epoch``, of that
+        epoch's (:func:`~.checkpoint.read`); :class:`CheckpointError` when it cannot be used."""
+        return checkpoint.read(run_dir, epoch)
 
     # ------------------------------------------------------------------ transitions for irl/
     def save_transitions(self, batches, name: str = "transitions") -> Path | None:

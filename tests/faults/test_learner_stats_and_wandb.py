@@ -36,7 +36,10 @@ def test_wandb_logs_hparams_and_resume_continues_the_run(tmp_path, monkeypatch):
     assert len(run_id) >= 6
     first = sorted((tmp_path / "wandb").glob("offline-run-*"))
     assert [d.name.rsplit("-", 1)[1] for d in first] == [run_id]
-    record = (first[0] / f"run-{run_id}.wandb").read_bytes()   # the run's records hold the config as JSON
+    record, t0 = b"", time.time()   # the run's records hold the config as JSON; W&B's service may
+    while b'"steps_per_batch":77' not in record and time.time() - t0 < 30:   # still be writing them
+        record = (first[0] / f"run-{run_id}.wandb").read_bytes()
+        time.sleep(0.2)
     assert b'"steps_per_batch":77' in record and b'"eval_episodes":4' in record
 
     time.sleep(1.1)   # W&B names offline folders by the second: two segments in one second would share one

@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 from tests.test_train import _cli, cfg_for  # noqa: E402
 import train  # noqa: E402
-from hcgl_torchrl.runtime.outputs import SLEEP_BEFORE_RENAME, load_transitions  # noqa: E402
+from hcgl_torchrl.runtime.outputs import SLEEP_BEFORE_RENAME, RunDir, load_transitions  # noqa: E402
 
 ARGS = ["+exp=smoke", "trainer.epochs=1", "progress=false"]
 
@@ -47,7 +47,7 @@ def test_kill_during_transitions_save_is_completed_on_resume(tmp_path):
     out = p.communicate()[0]
     assert done.exists(), out
     assert not (part / "transitions").exists()
-    assert torch.load(part / "checkpoints" / "last.pt", weights_only=False)["epoch"] == 1
+    assert RunDir.load_checkpoint(part)["epoch"] == 1
 
     s = train.run(cfg_for([f"resume={part}"]), part)
     assert not (part / ".transitions.tmp").exists()
