@@ -164,7 +164,7 @@ def _run_config(run_dir: Path) -> DictConfig:
 
 
 def restore(run_dir, epoch: int | None = None, cfg: DictConfig | None = None) -> dict:
-    """Env, agent, history and counters of ``run_dir``'s checkpoint of ``epoch`` (``None``: the last),
+    """Config, env, agent, history and counters of ``run_dir``'s checkpoint of ``epoch`` (``None``: the last),
     rebuilt from the run's ``config.yaml`` (or ``cfg``) and loaded with the checkpoint's state.
     Refuses (:class:`CheckpointError`) a checkpoint whose config is not the run's, naming the keys
     that differ, or whose state does not fit the rebuilt objects."""
@@ -189,7 +189,7 @@ def restore(run_dir, epoch: int | None = None, cfg: DictConfig | None = None) ->
         raise CheckpointError(f"resume={run_dir}: the state in {name} does not fit the env and agent built from "
                               f"config.yaml ({err}); the code of a component changed since the checkpoint was "
                               f"written: resume with that version, or start a fresh run") from None
-    return {"epoch": content["epoch"], "env": env, "agent": agent,
+    return {"epoch": content["epoch"], "cfg": cfg, "env": env, "agent": agent,
             "history": [EpochResult(**h) for h in content["history"]], "env_steps": content["env_steps"],
             "wall_s": content["wall_s"], "cpu_s": content["cpu_s"],
             "eval_batches": load_state(None, content["eval_batches"])}

@@ -16,7 +16,7 @@ import json
 import torch
 
 from hcgl_torchrl.runtime.evaluate import evaluate_state
-from hcgl_torchrl.runtime.outputs import RunDir
+from hcgl_torchrl.train import restore
 
 
 def main(argv=None) -> None:
@@ -28,7 +28,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps-per-batch", type=int, default=22)
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
-    state = RunDir.load_checkpoint(a.run_dir, a.epoch)
+    state = restore(a.run_dir, a.epoch)   # env and agent rebuilt from the run's config.yaml
     policy = state["agent"].blocks["C_L"].policy
     if a.std != "keep":
         with torch.no_grad():

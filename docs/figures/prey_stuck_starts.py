@@ -16,7 +16,7 @@ import argparse
 
 import torch
 
-from hcgl_torchrl.runtime.outputs import RunDir
+from hcgl_torchrl.train import restore
 from hcgl_torchrl.runtime.trainer import Trainer
 
 
@@ -49,7 +49,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps-per-batch", type=int, default=22)
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
-    state = RunDir.load_checkpoint(a.run_dir, a.epoch)
+    state = restore(a.run_dir, a.epoch)   # env and agent rebuilt from the run's config.yaml
     env = state["env"]
     trainer = Trainer(env, state["agent"], train_episodes=0, eval_episodes=a.episodes,
                       steps_per_batch=a.steps_per_batch)

@@ -94,6 +94,10 @@ def decode(path: Path) -> dict:
         raise CheckpointError(f"{path} is corrupted (its content does not match its sha256 checksum)")
     try:
         return torch.load(io.BytesIO(payload), weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise CheckpointError(f"{path} holds Python objects, which this version's checkpoints never hold "
+                              f"({str(err).splitlines()[-3][:160] if len(str(err).splitlines()) > 2 else err}); it was "
+                              f"not written by this version") from None
     except Exception as err:  # noqa: BLE001
         raise CheckpointError(f"{path} is corrupted ({type(err).__name__}: {str(err).splitlines()[0][:120]})") \
             from None
@@ -135,5 +139,5 @@ def read(run_dir, epoch: int | None = None) -> dict:
         ok = intact_epochs(folder, epoch)
         hint = (f"; the newest intact checkpoint is {folder / f'epoch_{ok[0]:04d}.pt'}: continue from it with "
                 f"resume={run_dir} resume_epoch={ok[0]}" if ok else "; no intact epoch_NNNN.pt is left: start a "
-                f"fresh run")
+                "fresh run")
         raise CheckpointError(f"{err}{hint}") from None

@@ -4,8 +4,9 @@ the distribution of the episode lengths and returns, per run.
     python -m hcgl_torchrl.runtime.evaluate RUN_DIR --epoch 50 --episodes 500 --out dist.json
     python -m hcgl_torchrl.runtime.evaluate RUN_DIR --fresh-envs 200      # the first-episode protocol
 
-It loads ``RUN_DIR/checkpoints/epoch_NNNN.pt`` (``--epoch``; default ``last.pt``), builds a
-:class:`~hcgl_torchrl.runtime.trainer.Trainer` on the checkpoint's agent and environment and runs
+It restores ``RUN_DIR/checkpoints/epoch_NNNN.pt`` (``--epoch``; default ``last.pt``; env and agent
+rebuilt from the run's ``config.yaml``, as ``resume=`` does), builds a
+:class:`~hcgl_torchrl.runtime.trainer.Trainer` on them and runs
 one evaluation phase (learning off, each run's first ``--episodes`` episodes in start order, as the
 trainer's evaluation).  It continues the checkpoint's environment and generators, so its J and L
 are another draw of that epoch's evaluation, not a copy of ``metrics.csv``.
@@ -67,15 +68,12 @@ def evaluate_checkpoint(run_dir, epoch: int | None = None, episodes: int | None 
                         seed: int = 12345) -> list[dict]:
     """:func:`evaluate_state` of ``run_dir``'s checkpoint of ``epoch`` (``None``: the last);
     ``steps_per_batch`` defaults to the run's ``config.yaml``."""
-    from omegaconf import OmegaConf
-
-    from .outputs import RunDir
-
     run_dir = Path(run_dir)
-    state = RunDir.load_checkpoint(run_dir, epoch)
+    from hcgl_torchrl.train import restore
+
+    state = restore(run_dir, epoch)   # env and agent rebuilt from the run's config.yaml, then loaded
     if steps_per_batch is None:
-        cfg = run_dir / "config.yaml"
-        steps_per_batch = int(OmegaConf.load(cfg).trainer.steps_per_batch) if cfg.is_file() else 100
+        steps_per_batch = int(state["cfg"].trainer.steps_per_batch)
     return evaluate_state(state, episodes, horizon, steps_per_batch, fresh_envs, seed)
 
 

@@ -14,10 +14,12 @@ default does not break a run directory.
 :func:`load_state` writes such a state into freshly built objects, in place where it can (a
 parameter keeps its identity, so an optimizer still holds it), and raises
 :class:`StateMismatchError` naming the first path where the two disagree (another class, another
-shape, a missing object).
+shape, a missing object).  An attribute holding an object that the saved object made while running
+and the rebuilt one lacks (a transform's parent env, a cache) is left to be made again on use.
 """
 from __future__ import annotations
 
+import enum
 import functools
 import types
 import weakref
@@ -39,7 +41,7 @@ class StateMismatchError(ValueError):
 _SKIP = object()   # not state: the rebuilt object keeps its own
 _CODE = (types.FunctionType, types.BuiltinFunctionType, types.MethodType, types.BuiltinMethodType,
          types.MethodWrapperType, types.WrapperDescriptorType, type, types.ModuleType, functools.partial,
-         weakref.ReferenceType, weakref.ProxyType, property, torch.dtype, torch.device, torch.Size)
+         weakref.ReferenceType, weakref.ProxyType, property, torch.dtype, torch.device, torch.Size, np.dtype)
 _NOT_STATE_MODULES = ("multiprocessing", "threading", "_thread", "mmap", "logging", "io", "_io")
 
 
@@ -75,7 +77,7 @@ def state_of(obj) -> object:
     alive: list = []    # keeps every walked object alive, so no id is reused during the walk
 
     def enc(o, path):
-        if o is None or isinstance(o, (bool, int, float, str)):
+        if o is None or type(o) in (bool, int, float, str):   # exact types: an Enum member is config
             return o
         if _skipped(o):
             return _SKIP
@@ -83,6 +85,12 @@ def state_of(obj) -> object:
             return {"__ref__": memo[id(o)]}
         memo[id(o)] = path
         alive.append(o)
+        out = _enc_new(o, path)
+        if out is _SKIP:
+            del memo[id(o)]    # met again, it is skipped again (not a reference to nothing)
+        return out
+
+    def _enc_new(o, path):
         if isinstance(o, torch.Tensor):
             return o.detach().clone()
         if isinstance(o, torch.Generator):
@@ -111,6 +119,8 @@ def state_of(obj) -> object:
             out = [enc(v, f"{path}[{i}]") for i, v in enumerate(o)]
             return {"__tuple__" if isinstance(o, tuple) else "__list__": [{"__skip__": 1} if e is _SKIP else e
                                                                            for e in out]}
+        if isinstance(o, enum.Enum):
+            return _SKIP
         if isinstance(o, (set, frozenset)):
             return {"__set__": sorted(o, key=repr)} if all(_plain_key(v) for v in o) else _SKIP
         attrs = _attrs(o)
@@ -127,7 +137,7 @@ def state_of(obj) -> object:
 
 
 def _plain_key(k) -> bool:
-    return k is None or isinstance(k, (bool, int, float, str)) or (isinstance(k, tuple) and all(map(_plain_key, k)))
+    return k is None or type(k) in (bool, int, float, str) or (isinstance(k, tuple) and all(map(_plain_key, k)))
 
 
 def _cls(o) -> str:
@@ -149,9 +159,8 @@ def load_state(obj, state) -> object:
             return out
         tag = next(iter(saved)) if isinstance(saved, dict) and saved else None
         if tag == "__ref__":
-            if saved["__ref__"] not in loaded:
-                raise StateMismatchError(path, f"refers to {saved['__ref__'] or 'the top'}, which was not loaded")
-            return loaded[saved["__ref__"]]
+            # not loaded: an object created while running that the rebuilt one lacks (below)
+            return loaded.get(saved["__ref__"], fresh)
         if tag == "__skip__":
             return fresh
         if fresh is not None:
@@ -242,10 +251,13 @@ def _decode(fresh, saved: dict, tag, path, dec, loaded):
         if setstate is not None and setstate is not torch.nn.Module.__setstate__:
             # the class's own pickling protocol: its __getstate__ gave the saved dict, its
             # __setstate__ takes the loaded one (e.g. TorchRL's storages rebuild shared counters)
-            new = {k: dec(attrs.get(k), v, f"{path}.{k}") for k, v in saved["attrs"].items()}
+            new = {k: dec(attrs.get(k), v, f"{path}.{k}") for k, v in saved["attrs"].items()
+                   if not _made_while_running(attrs, k, v)}
             fresh.__setstate__({**attrs, **new})
             return fresh
         for k, v in saved["attrs"].items():
+            if _made_while_running(attrs, k, v):
+                continue
             cur = attrs.get(k)
             new = dec(cur, v, f"{path}.{k}")
             if k not in attrs or new is not cur:
@@ -258,6 +270,11 @@ def _decode(fresh, saved: dict, tag, path, dec, loaded):
                     raise StateMismatchError(f"{path}.{k}", f"cannot be set ({err})") from None
         return fresh
     raise StateMismatchError(path, f"unknown entry {tag!r} in the checkpoint")
+
+
+def _made_while_running(attrs: dict, k: str, saved) -> bool:
+    """An object the rebuilt one does not hold (a transform's parent env, a cache): made again on use."""
+    return attrs.get(k) is None and isinstance(saved, dict) and ("__object__" in saved or "__ref__" in saved)
 
 
 def _module_setattr(module: torch.nn.Module, name: str, value) -> None:

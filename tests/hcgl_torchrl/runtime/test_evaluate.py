@@ -25,7 +25,7 @@ import torch
 from envs import ShipSteeringEnv
 from hcgl_torchrl import ACTION, STATE, ControlBlock, ControlGraph
 from hcgl_torchrl.runtime.evaluate import describe_episodes, evaluate_checkpoint, fresh_env, main, over_runs
-from hcgl_torchrl.runtime.outputs import RunDir
+from hcgl_torchrl.runtime.outputs import CheckpointError, RunDir
 
 
 class One(torch.nn.Module):
@@ -38,17 +38,54 @@ class One(torch.nn.Module):
         return torch.ones_like(x)
 
 
-def _run_dir(tmp_path, tiny_env, epoch=3):
-    env = tiny_env([[0.0, 3.0, 2.0], [4.0, 4.0, 4.0]], terminate_at=5.0)
+_TINY = {}
+
+
+def tiny_run_env(batch_size, seed):
+    """The run's env factory (config.yaml names it): the tiny env of the module docstring."""
+    env = _TINY["cls"]([[0.0, 3.0, 2.0], [4.0, 4.0, 4.0]], terminate_at=5.0)
     env.gamma = 1.0
+    return env
+
+
+def one_agent(runs, seed):
     g = ControlGraph()
     g.add("C", ControlBlock(One()))
     g.data(STATE, "C").data("C", ACTION)
-    out = RunDir(tmp_path)
-    out.save_checkpoint({"epoch": epoch, "agent": g.compile(env=env), "env": env, "history": [],
-                         "env_steps": 0, "wall_s": 0.0})
-    out.write_text("config.yaml", "trainer:\n  steps_per_batch: 2\n")
-    return tmp_path
+    return g
+
+
+def ship_big_env(batch_size, seed):
+    return ShipSteeringEnv(list(batch_size), preset="big", seed=0, dtype=torch.float64)
+
+
+def zero_rudder_agent(runs, seed):
+    g = ControlGraph()
+    g.add("C", ControlBlock(ZeroRudder()))
+    g.data(STATE, "C").data("C", ACTION)
+    return g
+
+
+def _save_run(run_dir, env_target, agent_target, runs, envs, epoch):
+    """A run directory as train.py leaves it: config.yaml and a checkpoint of ``epoch``."""
+    import hcgl_torchrl.train as train
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.create({"name": "tiny", "seed": 0, "runs": runs, "envs_per_run": envs, "gamma": 1.0,
+                            "observation_key": "observation", "dtype": None, "threads": 1,
+                            "trainer": {"steps_per_batch": 2},
+                            "env": {"_target_": f"{__name__}.{env_target}"},
+                            "agent": {"_target_": f"{__name__}.{agent_target}"}})
+    env, agent = train.build(cfg)
+    out = RunDir(run_dir)
+    out.save_checkpoint(train.checkpoint_content(cfg, epoch, [], env, agent, 0, 0.0, 0.0))
+    out.write_text("config.yaml", OmegaConf.to_yaml(cfg))
+    return run_dir
+
+
+def _run_dir(tmp_path, tiny_env, epoch=3):
+    _TINY["cls"] = tiny_env
+    return _save_run(tmp_path, "tiny_run_env", "one_agent", 2, 3, epoch)
 
 
 def test_describe_episodes_by_hand():
@@ -76,7 +113,7 @@ def test_cli_and_bad_epoch(tmp_path, tiny_env, capsys):
     assert out["L_mean"] == pytest.approx((10 / 3 + 1) / 2) and out["J_std"] == pytest.approx(7 / 2 ** 0.5)
     assert res[0]["L"] == pytest.approx(10 / 3) and res[0]["J"] == pytest.approx(12.0)   # envs 0, 1, 2 at step 0
     assert json.loads(capsys.readouterr().out) == out
-    with pytest.raises(FileNotFoundError, match="no checkpoint for epoch 7 .* epoch_0003"):
+    with pytest.raises(CheckpointError, match="no checkpoint at .*epoch_0007.pt .*epoch_0003.pt"):
         evaluate_checkpoint(d, epoch=7)
 
 
@@ -119,12 +156,7 @@ def _hand(start):
 
 def test_fresh_envs_first_episodes_against_straight_lines(tmp_path):
     R, E, seed = 2, 6, 13        # seed 13: 3 of the 12 lines cross the gate
-    env = ShipSteeringEnv([R, 3], preset="big", seed=0, dtype=torch.float64)
-    g = ControlGraph()
-    g.add("C", ControlBlock(ZeroRudder()))
-    g.data(STATE, "C").data("C", ACTION)
-    RunDir(tmp_path).save_checkpoint({"epoch": 4, "agent": g.compile(env=env), "env": env, "history": [],
-                                      "env_steps": 0, "wall_s": 0.0})
+    _save_run(tmp_path, "ship_big_env", "zero_rudder_agent", R, 3, epoch=4)
     # the start states the fresh environment will draw (same constructor, same seed)
     starts = ShipSteeringEnv([R, E], preset="big", seed=seed, dtype=torch.float64).reset()["observation"]
     hand = [[_hand(starts[r, e]) for e in range(E)] for r in range(R)]
