@@ -35,8 +35,8 @@ recorded in REFERENCE §2):
 * **Start** *(orig)*: uniform over the state box (positions in the field, headings in
   ``[-pi, pi)``), redrawing the rows with distance ``<= 0.4`` (bounded retry loop).
 * **Prey evasion policy.**  Two are implemented, both batched with masks: the original code's
-  (``prey_policy="orig"``, below; the experiments' default since 2026-12-18) and our reading of
-  A.5's text (``prey_policy="text"``, the class default), rules 1-5:
+  (``prey_policy="orig"``, below; the class default and the experiments') and our reading of
+  A.5's text (``prey_policy="text"``), rules 1-5:
 
   1. ``v = 0`` if ``d > 3.0``, ``1.3`` if ``d <= 1.5``, ``0.65`` otherwise (``d`` the distance).
   2. ``omega = clip((1/pi) * wrap(attack - theta_prey), +-2.1666)`` with ``attack`` the angle w.r.t.
@@ -126,11 +126,9 @@ class PreyPredatorParams:
     invert_distance: float = 0.9
     #: rule 4's reading (module docstring): "along" turns to slide along the wall, "back" away from it
     wall_turn: str = "along"
-    #: "orig": the original code's controller (module docstring, "The original's prey"; what
-    #: conf/env/prey_predator.yaml selects since 2026-12-18); "text": rules 1-5, our reading of A.5's
-    #: text (``wall_turn`` applies).  The class default stays "text" so that run directories saved
-    #: before 2026-12-18, whose config does not name the prey, resume with the prey they trained on.
-    prey_policy: str = "text"
+    #: "orig": the original code's controller (module docstring, "The original's prey"; the
+    #: experiments' prey); "text": rules 1-5, our reading of A.5's text (``wall_turn`` applies).
+    prey_policy: str = "orig"
     start_min_distance: float = 0.4  # (orig) start rows with distance <= this are redrawn
     start_max_retries: int = 100
     horizon: int = 500

@@ -39,6 +39,10 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+import hcgl_torchrl.config.store  # noqa: F401  (the settings dataclasses in Hydra's ConfigStore)
+from hcgl_torchrl.config import ConfigError
+from hcgl_torchrl.config.cli import precheck
+from hcgl_torchrl.config.validate import validate
 from hcgl_torchrl.runtime.contract import (_check_observation_keys, _factory, _gamma, _instantiate, env_gamma,
                                            make_env, observation_key)
 from hcgl_torchrl.runtime.outputs import RunDir
@@ -59,30 +63,10 @@ __all__ = ["CONF_DIR", "WANDB_ID", "check_config", "check_fresh_run_dir", "learn
 
 
 def check_config(cfg: DictConfig) -> None:
-    """One-line errors naming the key and the allowed values."""
-    def need(key, ok, allowed):
-        val = OmegaConf.select(cfg, key)
-        if not ok(val):
-            raise ValueError(f"config key `{key}` = {val!r} is not allowed: expected {allowed}")
-
-    is_int = lambda v: isinstance(v, int) and not isinstance(v, bool)  # noqa: E731
-    is_key = lambda v: isinstance(v, str) and v != ""  # noqa: E731
-    need("name", is_key, "a non-empty string (the experiment's name; conf/exp/*.yaml set it)")
-    need("runs", lambda v: is_int(v) and v > 0, "a positive int (the number of runs R)")
-    need("envs_per_run", lambda v: is_int(v) and v > 0, "a positive int (environments per run E)")
-    need("seed", is_int, "an int")
-    need("threads", lambda v: is_int(v) and v > 0, "a positive int")
-    need("gamma", lambda v: v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v <= 1),
-         "null (the env's `gamma`) or a discount in (0, 1]")
-    need("observation_key", lambda v: is_key(v) or (isinstance(v, ListConfig) and len(v) > 0 and all(map(is_key, v))),
-         "a key (`observation`, nested as `agent.pos`) or a non-empty list of keys")
-    need("trainer.epochs", lambda v: is_int(v) and v >= 0, "an int >= 0")
-    need("trainer.train_episodes", lambda v: is_int(v) and v >= 0, "an int >= 0")
-    need("trainer.eval_episodes", lambda v: is_int(v) and v > 0, "a positive int")
-    need("trainer.steps_per_batch", lambda v: is_int(v) and v > 0, "a positive int")
-    need("trainer.synchronous", lambda v: v is None or isinstance(v, bool), "true or false")  # None: a run dir from before it
-    need("dtype", lambda v: v in (None, "float32", "float64"), "null, float32 or float64")
-    need("logger.backend", lambda v: v in ("csv", "wandb"), "csv or wandb (logger=csv|wandb)")
+    """:func:`hcgl_torchrl.config.validate`: one-line :class:`~hcgl_torchrl.config.ConfigError` naming the
+    first unknown, wrongly typed or out-of-range key and what is allowed (docs/train.md, "Config keys
+    and their checks")."""
+    validate(cfg)
 
 
 def build(cfg: DictConfig):
@@ -241,9 +225,15 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
-def main(cfg: DictConfig) -> float | None:
-    """Hydra entry point: run ``cfg`` into Hydra's run directory and print one summary line."""
-    s = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+def _hydra_main(cfg: DictConfig) -> float | None:
+    """Hydra's task: run ``cfg`` into Hydra's run directory and print one summary line."""
+    try:
+        s = run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    except ConfigError as e:      # a job precheck could not see (e.g. --config-path): still one line
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"hcgl_torchrl: config error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
     if "irl" in cfg:
         from irl.experiments import report
 
@@ -252,6 +242,14 @@ def main(cfg: DictConfig) -> float | None:
     print(f"{s['name']}: final J {s['final']['J_mean']:.2f} +- {s['final']['J_std']:.2f}, L {s['final']['L_mean']:.1f}"
           f"  ({s['wall_s']:.0f} s, {s['env_steps_per_s']:,.0f} env steps/s)")
     return s["final"]["J_mean"]
+
+
+def main() -> None:
+    """Entry point of ``python train.py``: the config of every job the command line names is composed
+    and validated first (:func:`hcgl_torchrl.config.cli.precheck`), so that a config error is one
+    line on stderr and exit status 2, before Hydra creates any run directory; then Hydra runs."""
+    precheck(sys.argv[1:], CONF_DIR)
+    _hydra_main()
 
 
 def _start() -> None:

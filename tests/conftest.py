@@ -10,3 +10,4 @@ def _one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+import hcgl_torchrl.config.store  # noqa: E402,F401  (the settings dataclasses in Hydra's ConfigStore, for compose())

@@ -1,6 +1,9 @@
-# Flat baseline on ship steering: one tiling of 5x5x8 tiles over (x, y, theta), one control block.
+# Flat baseline on ship steering: one tiling of 5x5x8 tiles over (x, y, theta), one control block
+# (hcgl_torchrl.experiments.flat.flat_agent; the learner's keys: FlatLearner).
+defaults:
+  - /hcgl_schema/agent/flat@_here_
+  - _self_
 _target_: hcgl_torchrl.experiments.flat.flat_agent
-gamma: 0.99
 action_dim: 1
 features:
   _target_: hcgl_torchrl.features.Tiles.generate

@@ -1,4 +1,8 @@
 # GPOMDP, Gaussian policy linear in the features (thesis §4.3.1 flat baseline).
+# Fields: hcgl_torchrl.experiments.flat.FlatLearner.
+defaults:
+  - /hcgl_schema/learner/flat@_here_
+  - _self_
 name: gpomdp
 # Initial standard deviation of the Gaussian policy.
 sigma: 0.1

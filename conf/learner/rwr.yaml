@@ -1,4 +1,8 @@
 # Reward-weighted regression, exponential transform with temperature beta.
+# Fields: hcgl_torchrl.experiments.flat.FlatLearner.
+defaults:
+  - /hcgl_schema/learner/flat@_here_
+  - _self_
 name: rwr
 sigma: 0.4
 beta: 0.7

@@ -1,5 +1,5 @@
 """Ghavamzadeh & Mahadevan's hierarchical agent on the big ship-steering field, as the control graph
-of thesis Fig. 4.3 (§4.3.1 "Big environment"; settings of REFERENCE §3 "Ship big").
+of thesis Fig. 4.3 (§4.3.1 "Big environment"; the original code's settings on the big field).
 
 Blocks (thesis names in brackets)::
 
@@ -72,16 +72,18 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import asdict, dataclass
 
 import torch
 
 from ..blocks import ControlBlock, FunctionBlock, HoldBlock, RewardAccumulator, SelectorBlock
+from ..config.fields import coerce, setting
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 from .ship_steering import ship_errors
 
 __all__ = ["N_DIRECTIONS", "STRAIGHT", "DIAGONAL", "SUBTASK_START", "SUBTASK_GOAL", "SUBTASK_SIZE",
            "subtask_of", "rototranslate", "subtask_out", "subtask_reached", "low_reward", "gate_bonus",
-           "ghavamzadeh_graph", "ghavamzadeh_agent", "DEFAULT_HIGH", "DEFAULT_LOW"]
+           "ghavamzadeh_graph", "ghavamzadeh_agent", "GhavamzadehHigh", "GhavamzadehLow"]
 
 N_DIRECTIONS = 8
 STRAIGHT, DIAGONAL = 0, 1
@@ -238,20 +240,41 @@ def ghavamzadeh_graph(high_policy, straight_policy, diagonal_policy, high_learne
     return g
 
 
-DEFAULT_HIGH = {"n_tiles": 20, "gamma": 0.99, "lam": 0.9, "lr": 0.08, "traces": "accumulating", "target": "mdp",
-                "epsilon": 0.1, "epsilon_delay": 3200, "epsilon_factor": 1.01, "epsilon_every": 50,
-                "gate_reward": 100.0}
-"""C_H settings (thesis §4.3.1; lr 0.08 *(orig)*)."""
+@dataclass
+class GhavamzadehHigh:
+    """C_H (thesis §4.3.1; lr 0.08 *(orig)*, ``agent.high.*``): Q(lambda) on an ``n_tiles x n_tiles``
+    grid over the field, epsilon-greedy over the 8 directions."""
+    n_tiles: int = setting(20, ge=1, help="phi: n_tiles x n_tiles grid over the 1000 m field")
+    gamma: float = setting(0.99, gt=0, le=1, help="Q(lambda)'s discount")
+    lam: float = setting(0.9, ge=0, le=1, help="trace decay lambda")
+    lr: float = setting(0.08, gt=0, help="Q(lambda)'s learning rate")
+    traces: str = setting("accumulating", choices=("accumulating", "replacing"), help="eligibility traces")
+    target: str = setting("mdp", choices=("mdp", "smdp"),
+                          help="mdp: fixed per-decision discount gamma (the original's view of each level); smdp: gamma^N")
+    epsilon: float = setting(0.1, ge=0, le=1, help="epsilon-greedy: epsilon for the first epsilon_delay training "
+                                                  "episodes (4 epochs x 800) ...")
+    epsilon_delay: int = setting(3200, ge=0, help="... then ...")
+    epsilon_factor: float = setting(1.01, ge=1, help="... divided by epsilon_factor ...")
+    epsilon_every: int = setting(50, ge=1, help="... every epsilon_every episodes")
+    gate_reward: float = setting(100.0, help="R_H: reward for crossing the gate")
 
-DEFAULT_LOW = {"sigma": 0.03, "lr": 0.08, "step": "adaptive", "fit_every": 50, "gamma": 0.99, "n_tilings": 3,
-               "n_tiles": [5, 5, 10], "horizon": 300}
-"""C_plus / C_cross settings (thesis §4.3.1; 3 tilings and fit every 50 *(orig)*)."""
 
-
-def _check_keys(who: str, given: dict, allowed: dict) -> None:
-    bad = sorted(set(given) - set(allowed))
-    if bad:
-        raise ValueError(f"ghavamzadeh_agent: unknown {who} setting(s) {bad}; allowed: {sorted(allowed)}")
+@dataclass
+class GhavamzadehLow:
+    """C_plus / C_cross (thesis §4.3.1; 3 tilings and fit every 50 *(orig)*, ``agent.low.*``): diagonal
+    Gaussian, mean linear in ``Tiles.generate(n_tilings, n_tiles)`` over (x', y', theta') in
+    ``[0,150]^2 x [-pi, pi]``; learned std starting at sigma; GPOMDP."""
+    sigma: float = setting(0.03, gt=0, help="initial std")
+    lr: float = setting(0.08, gt=0, help="GPOMDP: the norm-bounded step eps (step: adaptive) or the learning rate "
+                                        "(step: fixed)")
+    step: str = setting("adaptive", choices=("adaptive", "fixed"),
+                        help="adaptive (our default) or the thesis's fixed rate, with which the std blows up "
+                             "(module docstring)")
+    fit_every: int = setting(50, ge=1, help="update after this many induced episodes *(orig)*")
+    gamma: float = setting(0.99, gt=0, le=1, help="discount of the induced episodes")
+    n_tilings: int = setting(3, ge=1, help="tilings of the subtask state")
+    n_tiles: list[int] = setting([5, 5, 10], ge=1, length=3, help="tiles per axis of (x', y', theta')")
+    horizon: int | None = setting(300, ge=1, help="safety bound on a subtask episode (steps; null: none, as the thesis)")
 
 
 def _low_level(runs: int, seed: int, lo: dict):
@@ -259,8 +282,6 @@ def _low_level(runs: int, seed: int, lo: dict):
     from ..learners import GPOMDP, AdaptiveStep, FixedStep
     from ..policies import DiagonalGaussianPolicy
 
-    if lo["step"] not in ("fixed", "adaptive"):
-        raise ValueError(f"ghavamzadeh_agent: low.step must be 'fixed' or 'adaptive', got {lo['step']!r}")
     tiles = Tiles.generate(int(lo["n_tilings"]), list(lo["n_tiles"]), [0.0, 0.0, -math.pi],
                            [SUBTASK_SIZE, SUBTASK_SIZE, math.pi], dims=[0, 1, 2], in_dim=4)
     policy = DiagonalGaussianPolicy(4, 1, std=lo["sigma"], n_runs=runs, features=tiles,
@@ -270,26 +291,20 @@ def _low_level(runs: int, seed: int, lo: dict):
     return policy, learner
 
 
-def ghavamzadeh_agent(runs: int = 1, seed: int = 0, *, n_envs: int = 1, high: dict | None = None,
-                      low: dict | None = None) -> ControlGraph:
-    """The Ghavamzadeh baseline of thesis §4.3.1 on Fig. 4.3 (settings of REFERENCE §3 "Ship big").
+def ghavamzadeh_agent(runs: int = 1, seed: int = 0, *, n_envs: int = 1, high: GhavamzadehHigh | dict | None = None,
+                      low: GhavamzadehLow | dict | None = None) -> ControlGraph:
+    """The Ghavamzadeh baseline of thesis §4.3.1 on Fig. 4.3 (the original code's settings on the big field).
 
     ``n_envs``: environments per run (Q(lambda) keeps one trace per environment).  ``high``:
-    :data:`DEFAULT_HIGH` overrides (``n_tiles`` per axis of phi; Q(lambda) ``gamma``, ``lam``, ``lr``,
-    ``traces``, ``target``; epsilon ``epsilon`` for the first ``epsilon_delay`` training episodes,
-    then divided by ``epsilon_factor`` every ``epsilon_every``; ``gate_reward`` of R_H).  ``low``:
-    :data:`DEFAULT_LOW` overrides for both subtask controllers (initial ``sigma``, ``lr``, ``step``
-    fixed|adaptive, ``fit_every`` induced episodes, ``gamma``, tiles ``n_tilings`` x ``n_tiles``,
-    safety ``horizon`` or null).
+    :class:`GhavamzadehHigh`, ``low``: :class:`GhavamzadehLow` (both subtask controllers), either as
+    dicts of their fields (unknown keys fail by name).
     """
     from ..value import EpsilonGreedyModule, QLambdaLearner, StepDecay
 
     if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs <= 0:
         raise ValueError(f"ghavamzadeh_agent: n_envs must be a positive int (envs_per_run), got {n_envs!r}")
-    _check_keys("high", high or {}, DEFAULT_HIGH)
-    _check_keys("low", low or {}, DEFAULT_LOW)
-    h = {**DEFAULT_HIGH, **(high or {})}
-    lo = {**DEFAULT_LOW, **(low or {})}
+    h = asdict(coerce(GhavamzadehHigh, high, "agent.high"))
+    lo = asdict(coerce(GhavamzadehLow, low, "agent.low"))
     n = int(h["n_tiles"])
     explore = EpsilonGreedyModule(StepDecay(value=float(h["epsilon"]), factor=float(h["epsilon_factor"]),
                                             every=int(h["epsilon_every"]), delay=int(h["epsilon_delay"]),

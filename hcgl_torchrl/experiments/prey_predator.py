@@ -14,15 +14,17 @@ decision (reset on C_L's alarm), and treats its problem as an MDP with the adjus
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
 
 import torch
 
 from ..blocks import ControlBlock, FunctionBlock, HoldBlock, RewardAccumulator
+from ..config.fields import coerce, setting
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 
 __all__ = ["N_DIRECTIONS", "GO_TO_PREY", "positions", "setpoint", "target_errors", "low_reward",
            "prey_predator_graph", "FollowPrey", "FOURIER_BOUNDS", "hcgl_agent", "follow_agent",
-           "DEFAULT_HIGH", "DEFAULT_LOW"]
+           "PreyHigh", "PreyLow", "Temperature"]
 
 N_DIRECTIONS = 8
 """Set-points around the held position (C_H's actions 0..7)."""
@@ -100,25 +102,6 @@ class FollowPrey(torch.nn.Module):
         return torch.full((*x.shape[:-1], 1), float(GO_TO_PREY), dtype=x.dtype, device=x.device)
 
 
-DEFAULT_HIGH = {
-    "double": False, "hidden": [300, 300], "lr": 1e-3, "optimizer": "rmsprop",
-    "optimizer_kwargs": {"centered": True}, "loss_function": "smooth_l1", "batch_size": 500,
-    "initial_size": 5000, "max_size": 100_000, "target_update": 200, "gamma": 0.99 ** 10,
-    "decisions_per_update": 1.0, "max_updates_per_observe": None, "storage": "tensor",
-    "temperature": {"scale": 1.0, "exponent": 0.2},
-}
-"""C_H settings (REFERENCE §3 prey-predator; centred RMSprop *(orig)*).  ``decisions_per_update`` 1 is
-the original's schedule (one gradient step per decision); ``conf/high/dqn.yaml`` uses 10, 4x cheaper
-in CPU per epoch (docs/prey_predator.md, "Cost")."""
-
-DEFAULT_LOW = {"sigma": 1.0, "eps": 2e-2, "fit_every": 10, "horizon": 10, "max_frequency": 10,
-               "fourier_bounds": "orig", "learn_std": True}
-"""C_L settings *(orig)*: ``fourier_bounds="orig"``, and the original's sigma 0.1 (the thesis: 0.25) and
-eps 2e-4, which are in its per-step action units (``[v dt, omega dt]``): ``sigma=1.0``, ``eps=2e-2`` in
-the m/s and rad/s actions used here (the parameters are ``1/dt`` times larger, the step's norm
-``sqrt(eps)`` with them).  Until 2026-12-18 the defaults were sigma 0.25, eps 2e-4 (read in m/s) and
-``fourier_bounds="thesis"``."""
-
 FOURIER_BOUNDS = ("thesis", "orig")
 """C_L's Fourier-basis normalisation: ``"thesis"`` maps heading error ``[-pi, pi]`` and distance
 ``[0, 10 sqrt 2]`` each to ``[0, 1]``; ``"orig"`` is what the original code did: it passed
@@ -126,7 +109,57 @@ FOURIER_BOUNDS = ("thesis", "orig")
 error is normalised with the distance's range and the distance with the heading error's."""
 
 
-def _low_level(runs: int, seed: int, lo: dict, gamma: float):
+@dataclass
+class Temperature:
+    """Boltzmann temperature ``tau(t) = scale * t^(-exponent)``, ``t`` the run's decisions (thesis: ``t^(-1/5)``)."""
+    scale: float = setting(1.0, gt=0, help="tau at the first decision")
+    exponent: float = setting(0.2, ge=0, help="decay exponent of tau")
+
+
+@dataclass
+class PreyHigh:
+    """C_H of the prey-predator HCGL agent (thesis §4.3.3, the original code's settings; ``high=dqn|ddqn``,
+    ``agent.high.*``): DQN over 9 actions (8 set-points 1 m around the held position, 8 = go to the
+    prey), Boltzmann exploration, the MDP target with the adjusted discount.  The fields but ``name``
+    and ``temperature`` are :class:`~hcgl_torchrl.value.DQNConfig`'s, with this experiment's defaults."""
+    name: str = setting("dqn", help="the high group's name (dqn | ddqn), read by the experiment's name only")
+    double: bool = setting(False, help="Double DQN target (online argmax, target value): high=ddqn")
+    hidden: list[int] = setting([300, 300], ge=1, help="hidden layers of the Q-network 4 -> ... -> 9, ReLU")
+    lr: float = setting(1e-3, gt=0, help="learning rate")
+    optimizer: str = setting("rmsprop", choices=("rmsprop", "adam", "sgd"), help="RMSprop, centred as the original")
+    optimizer_kwargs: dict = setting({"centered": True}, help="extra keyword arguments of the optimiser")
+    loss_function: str = setting("smooth_l1", choices=("smooth_l1", "l2", "l1"), help="DQNLoss distance")
+    batch_size: int = setting(500, ge=1, help="transitions per update per run")
+    initial_size: int = setting(5000, ge=1, help="warm-up: no update until every run holds this many transitions")
+    max_size: int = setting(100_000, ge=1, help="replay capacity per run")
+    target_update: int = setting(200, ge=1, help="gradient steps between two copies online -> target")
+    gamma: float = setting(0.99 ** 10, gt=0, le=1,
+                           help="MDP approximation of §4.3.3: mean reward per low-level episode, discount 0.99^10")
+    decisions_per_update: float = setting(
+        10.0, gt=0, help="new decisions per gradient step (per run); 1 is the original's schedule, 10 (the default) "
+                         "does 10x fewer updates at a quarter of the CPU per epoch (docs/prey_predator.md, 'Cost')")
+    max_updates_per_observe: int | None = setting(None, ge=1, help="cap on the gradient steps of one observe call")
+    storage: str = setting("tensor", choices=("tensor", "memmap"), help="replay storage: RAM or disk")
+    temperature: Temperature = setting(default_factory=Temperature, help="Boltzmann temperature schedule")
+
+
+@dataclass
+class PreyLow:
+    """C_L of the prey-predator agents (thesis §4.3.3, ``agent.low.*``): GPOMDP, diagonal Gaussian linear
+    in a Fourier basis over (heading error, distance), output the predator's ``[v, omega]`` in m/s and
+    rad/s.  The original code's actions are per-step increments ``[v dt, omega dt]``: its initial std
+    0.1 (the thesis: 0.25) and step 2e-4 are sigma 1.0 and eps 2e-2 here (parameters ``1/dt`` = 10x
+    larger, the step's norm ``sqrt(eps)`` with them)."""
+    sigma: float = setting(1.0, gt=0, help="initial std of both action components")
+    eps: float = setting(2e-2, gt=0, help="adaptive (norm-bounded) step of §3.9.1")
+    fit_every: int = setting(10, ge=1, help="update after this many induced episodes")
+    horizon: int = setting(10, ge=1, help="induced episode length (steps)")
+    max_frequency: int = setting(10, ge=0, help="Fourier basis: all frequency vectors in {0..max_frequency}^2")
+    fourier_bounds: str = setting("orig", choices=FOURIER_BOUNDS, help="the basis' normalisation (FOURIER_BOUNDS)")
+    learn_std: bool = setting(True, help="learn the std (the thesis's diagonal Gaussian, §3.7) or keep it at sigma")
+
+
+def _low_level(runs: int, seed: int, lo: PreyLow, gamma: float):
     from ..features import FourierBasis
     from ..learners import GPOMDP, AdaptiveStep
     from ..policies import DiagonalGaussianPolicy, GaussianPolicy
@@ -134,40 +167,30 @@ def _low_level(runs: int, seed: int, lo: dict, gamma: float):
     # (heading error, distance): the distance spans the field's diagonal *(orig)*
     rho_max = math.hypot(10.0, 10.0)
     low, high = [-math.pi, 0.0], [math.pi, rho_max]
-    if lo["fourier_bounds"] not in FOURIER_BOUNDS:
-        raise ValueError(f"prey-predator C_L: fourier_bounds must be one of {FOURIER_BOUNDS}, got "
-                         f"{lo['fourier_bounds']!r} (set agent.low.fourier_bounds)")
-    if lo["fourier_bounds"] == "orig":   # each input normalised with the other's range *(orig)*
+    if lo.fourier_bounds == "orig":   # each input normalised with the other's range *(orig)*
         low, high = low[::-1], high[::-1]
-    basis = FourierBasis.generate(low, high, lo["max_frequency"])
-    if not isinstance(lo["learn_std"], bool):
-        raise ValueError(f"prey-predator C_L: learn_std must be true or false, got {lo['learn_std']!r} "
-                         f"(set agent.low.learn_std)")
+    basis = FourierBasis.generate(low, high, lo.max_frequency)
     # the thesis's "diagonal Gaussian policy" learns its std (§3.7); learn_std=False keeps it fixed
-    cls = DiagonalGaussianPolicy if lo["learn_std"] else GaussianPolicy
-    policy = cls(2, 2, std=lo["sigma"], n_runs=runs, features=basis, n_features=basis.n_features, seed=seed)
-    learner = GPOMDP(policy, n_episodes=lo["fit_every"], step=AdaptiveStep(lo["eps"]), gamma=gamma)
+    cls = DiagonalGaussianPolicy if lo.learn_std else GaussianPolicy
+    policy = cls(2, 2, std=lo.sigma, n_runs=runs, features=basis, n_features=basis.n_features, seed=seed)
+    learner = GPOMDP(policy, n_episodes=lo.fit_every, step=AdaptiveStep(lo.eps), gamma=gamma)
     return policy, learner
 
 
-def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: dict | None = None,
-               gamma: float = 0.99) -> ControlGraph:
-    """The HCGL agent of thesis §4.3.3 on Fig. 4.7 (settings of REFERENCE §3 "Prey-predator").
+def hcgl_agent(runs: int = 1, seed: int = 0, *, high: PreyHigh | dict | None = None,
+               low: PreyLow | dict | None = None, gamma: float = 0.99) -> ControlGraph:
+    """The HCGL agent of thesis §4.3.3 on Fig. 4.7 (the original code's settings).
 
-    ``high``: :data:`DEFAULT_HIGH` overrides (``double`` for Double DQN; any
-    :class:`~hcgl_torchrl.value.DQNConfig` field; ``temperature``: ``tau(t) = scale * t^(-exponent)``
-    with ``t`` the run's decisions; ``name`` is ignored).  ``low``: :data:`DEFAULT_LOW` overrides
-    (``sigma`` initial std of both action components, ``eps`` adaptive step, ``fit_every`` induced
-    episodes per update, ``horizon`` steps per induced episode, ``max_frequency`` of the Fourier
-    basis, ``fourier_bounds`` one of :data:`FOURIER_BOUNDS`, ``learn_std`` False for a fixed std).
-    ``gamma``: C_L's discount (the environment's).
+    ``high``: :class:`PreyHigh` (C_H's DQN; ``double`` for Double DQN), ``low``: :class:`PreyLow`
+    (C_L's GPOMDP), either as dicts of their fields (unknown keys fail by name).  ``gamma``: C_L's
+    discount (the environment's).
     """
     from ..value import BoltzmannModule, DQNLearner, Power
 
-    h = {**DEFAULT_HIGH, **(high or {})}
-    h.pop("name", None)
-    temp = {**DEFAULT_HIGH["temperature"], **(h.pop("temperature") or {})}
-    lo = {**DEFAULT_LOW, **(low or {})}
+    h = asdict(coerce(PreyHigh, high, "agent.high"))
+    lo = coerce(PreyLow, low, "agent.low")
+    h.pop("name")
+    temp = h.pop("temperature")
     explore = BoltzmannModule(Power(scale=float(temp["scale"]), exponent=float(temp["exponent"])), n_runs=runs,
                               seed=seed + 104729)
     h["hidden"] = tuple(h["hidden"])
@@ -175,12 +198,13 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
     h["decisions_per_update"] = float(h["decisions_per_update"])
     dqn = DQNLearner(4, N_DIRECTIONS + 1, n_runs=runs, target="mdp", exploration=explore, seed=seed, **h)
     low_policy, low_learner = _low_level(runs, seed + 7919, lo, gamma)
-    return prey_predator_graph(dqn.policy, low_policy, dqn, low_learner, low_horizon=lo["horizon"])
+    return prey_predator_graph(dqn.policy, low_policy, dqn, low_learner, low_horizon=lo.horizon)
 
 
-def follow_agent(runs: int = 1, seed: int = 0, *, low: dict | None = None, gamma: float = 0.99) -> ControlGraph:
+def follow_agent(runs: int = 1, seed: int = 0, *, low: PreyLow | dict | None = None,
+                 gamma: float = 0.99) -> ControlGraph:
     """The "always follow the prey" baseline (§4.3.3): the same graph with C_H fixed to action 8
     (no learner), C_L learning as in :func:`hcgl_agent`."""
-    lo = {**DEFAULT_LOW, **(low or {})}
+    lo = coerce(PreyLow, low, "agent.low")
     low_policy, low_learner = _low_level(runs, seed + 7919, lo, gamma)
-    return prey_predator_graph(FollowPrey(), low_policy, None, low_learner, low_horizon=lo["horizon"])
+    return prey_predator_graph(FollowPrey(), low_policy, None, low_learner, low_horizon=lo.horizon)

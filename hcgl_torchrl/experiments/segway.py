@@ -31,6 +31,8 @@ block's reward edge at its next decision, or at the terminal cycle on the last s
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import torch
 from torch import nn
@@ -38,11 +40,13 @@ from torch import nn
 from envs import SegwayEnv
 
 from ..blocks import ControlBlock, FunctionBlock
+from ..config.fields import coerce, setting
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 
 __all__ = ["segway_errors", "segway_low_reward", "position", "GainPolicy", "SegwayFlatPolicy", "SegwayPaddedEnv",
            "ABSORBED_ALPHA",
-           "segway_graph", "segway_flat_graph", "hcgl_agent", "flat_agent", "ALGOS", "evaluate_first_episodes",
+           "segway_graph", "segway_flat_graph", "hcgl_agent", "flat_agent", "ALGOS", "SegwayHigh", "SegwayLow",
+           "SegwayLowReward", "evaluate_first_episodes",
            "evaluate_run_dir", "synchronous_reference", "REFERENCE_AGENTS", "ORIGINAL_CURVES", "plot_curves",
            "best_fixed_gains"]
 
@@ -203,6 +207,37 @@ def segway_graph(high_policy, low_policy, high_learner=None, low_learner=None, *
     return g
 
 
+@dataclass
+class SegwayHigh:
+    """C_H of the Segway HCGL agent (thesis §4.3.2, ``agent.high.*``; the pair group sets ``learner``
+    and ``beta`` / ``eps``): ``alpha_ref = |k_H| s``, ``k_H ~ N(mu, sigma^2)`` drawn once per episode."""
+    learner: str = setting("rwr", choices=ALGOS, help="RWR (temperature beta) or REPS (KL bound eps)")
+    mu: Any = setting(0.0, type=float | list[float], help="initial mean of the gain (a number: every component)")
+    sigma: Any = setting(0.02, type=float | list[float], gt=0, help="initial std of the gain")
+    fit_every: int = setting(50, ge=1, help="update after this many of C_H's episodes (= env episodes) *(orig)*")
+    beta: float = setting(1e-2, gt=0, help="RWR: temperature of the exponential reward transformation")
+    eps: float = setting(5e-2, gt=0, help="REPS: KL bound of each update")
+
+
+@dataclass
+class SegwayLow(SegwayHigh):
+    """C_L of the Segway HCGL agent (thesis §4.3.2, ``agent.low.*``): ``u = |k|' phi``, ``k ~ N(mu,
+    sigma^2 I_3)`` drawn once per episode."""
+    sigma: Any = setting(2.0, type=float | list[float], gt=0, help="initial std of the gains")
+    fit_every: int = setting(25, ge=1, help="update after this many episodes")
+    beta: float = setting(2e-3, gt=0, help="RWR: temperature of the exponential reward transformation")
+
+
+@dataclass
+class SegwayLowReward:
+    """R_L (``agent.low_reward.*``): ``-e'diag(M)e`` on phi's output, ``fall_reward`` instead where
+    ``|alpha| > alpha_max`` or ``|s| > s_max`` (the environment's fall/out test on the state reached)."""
+    M: list[float] = setting([3.0, 0.1, 0.1], length=3, ge=0, help="diagonal weights on phi's 3 outputs")
+    fall_reward: float = setting(-10000.0, help="reward of a fall or of leaving the field")
+    alpha_max: float = setting(math.pi / 2, gt=0, help="fall angle (rad)")
+    s_max: float = setting(2.0, gt=0, help="half-width of the field (m)")
+
+
 def _learner(name: str, dist, settings: dict, gamma: float, who: str):
     from ..learners import REPS, RWR
 
@@ -224,15 +259,15 @@ def _black_box(policy, mu, sigma, runs, seed, unbiased):
     return BlackBoxPolicy(policy, dist), dist
 
 
-def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: dict | None = None,
-               gamma: float = 0.99, low_reward: dict | None = None, unbiased: bool = True) -> ControlGraph:
-    """The HCGL agent of thesis §4.3.2 on Fig. 4.5 (settings of REFERENCE §3 "Segway").
+def hcgl_agent(runs: int = 1, seed: int = 0, *, high: SegwayHigh | dict | None = None,
+               low: SegwayLow | dict | None = None, gamma: float = 0.99,
+               low_reward: SegwayLowReward | dict | None = None, unbiased: bool = True) -> ControlGraph:
+    """The HCGL agent of thesis §4.3.2 on Fig. 4.5 (the original code's settings).
 
-    ``high`` / ``low``: ``{"learner": "rwr" | "reps", "mu", "sigma", "fit_every", and "beta" (rwr) or
-    "eps" (reps)}``.  C_H: ``alpha_ref = |k_H| s``, ``k_H ~ N(mu, sigma^2)`` per episode (thesis
-    sigma_high = 0.02, fit every 50 episodes); C_L: ``u = |k|' phi``, ``k ~ N(mu, sigma^2 I_3)`` per
-    episode (sigma_low = 2, fit every 25); both start at the null vector, both discount their
-    episodic returns with ``gamma``.  ``low_reward``: keyword arguments of :class:`LowReward`.
+    ``high``: :class:`SegwayHigh` (C_H: ``alpha_ref = |k_H| s``, thesis sigma_high = 0.02, fit every 50
+    episodes), ``low``: :class:`SegwayLow` (C_L: ``u = |k|' phi``, sigma_low = 2, fit every 25), either
+    as dicts of their fields; both start at the null vector, both discount their episodic returns
+    with ``gamma``.  ``low_reward``: :class:`SegwayLowReward`, R_L's settings.
     ``unbiased``: the weighted fit's variance with ``Z = sum w - sum w^2 / sum w`` *(orig,
     MushroomRL)* instead of the maximum-likelihood ``Z = sum w`` (see docs/segway.md).
     The thesis's "high level frozen for the first 2 epochs" is a trainer option
@@ -240,15 +275,16 @@ def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: d
     """
     from ..policies import ProportionalPolicy
 
-    h = {"learner": "rwr", "mu": 0.0, "sigma": 0.02, "fit_every": 50, "beta": 1e-2, "eps": 5e-2, **(high or {})}
-    lo = {"learner": "rwr", "mu": 0.0, "sigma": 2.0, "fit_every": 25, "beta": 2e-3, "eps": 5e-2, **(low or {})}
+    h = asdict(coerce(SegwayHigh, high, "agent.high"))
+    lo = asdict(coerce(SegwayLow, low, "agent.low"))
+    rl = coerce(SegwayLowReward, low_reward, "agent.low_reward")
     high_policy, high_dist = _black_box(ProportionalPolicy(4, 1, n_runs=runs, features=position, n_features=1),
                                         h["mu"], h["sigma"], runs, seed, unbiased)
     low_policy, low_dist = _black_box(GainPolicy(3), lo["mu"], lo["sigma"], runs, seed + 7919, unbiased)
     return segway_graph(high_policy, low_policy,
                         _learner(h["learner"], high_dist, h, gamma, "high"),
                         _learner(lo["learner"], low_dist, lo, gamma, "low"),
-                        gamma=gamma, low_reward=LowReward(**(low_reward or {})))
+                        gamma=gamma, low_reward=LowReward(**asdict(rl)))
 
 
 def segway_flat_graph(policy, learner=None, *, gamma: float = 0.99) -> ControlGraph:

@@ -11,13 +11,43 @@ R_L = cos(heading error).
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
 
 import torch
 
 from ..blocks import ControlBlock, FunctionBlock, RewardAccumulator
+from ..config.fields import coerce, setting
 from ..graph import ACTION, REWARD, STATE, ControlGraph
 
-__all__ = ["ship_errors", "ship_steering_graph", "FixedSetPoint", "FixedProportional", "fixed_agent"]
+__all__ = ["ship_errors", "ship_steering_graph", "FixedSetPoint", "FixedProportional", "fixed_agent", "ShipHigh",
+           "ShipLow", "hcgl_agent"]
+
+HIGH_REWARDS = ("discounted", "episode_discounted")
+
+
+@dataclass
+class ShipHigh:
+    """C_H of the HCGL agent (thesis §4.3.1, small field): GPOMDP on a constant-mean diagonal Gaussian
+    over set-points (``agent.high.*``)."""
+    mu: list[float] = setting([75.0, 75.0], length=2, help="initial mean of the set-point (m)")
+    sigma: list[float] = setting([40.0, 40.0], length=2, gt=0, help="initial std of the set-point (m)")
+    eps: float = setting(10.0, gt=0, help="adaptive (norm-bounded) step of §3.9.1")
+    fit_every: int = setting(20, ge=1, help="update after this many of C_H's induced episodes (= env episodes)")
+    reward: str = setting("discounted", choices=HIGH_REWARDS,
+                          help="R_gamma: 'discounted' restarts the discount at each decision; 'episode_discounted' "
+                               "is the original code's (the discount runs on from the episode start)")
+
+
+@dataclass
+class ShipLow:
+    """C_L of the HCGL agent (thesis §4.3.1): PGPE on ``u = |k| * heading error``, ``k ~ N(mu,
+    sigma^2)`` per induced episode (``agent.low.*``)."""
+    mu: float = setting(0.0, help="initial mean of the gain k")
+    sigma: float = setting(1e-3, gt=0, help="initial std of the gain k")
+    eps: float = setting(5e-4, gt=0, help="adaptive (norm-bounded) step of §3.9.1")
+    fit_every: int = setting(10, ge=1, help="update after this many C_L induced episodes")
+    horizon: int = setting(100, ge=1, help="C_L's induced episode: at most this many steps ...")
+    close: float = setting(0.2, ge=0, help="... or until within this distance (m) of the set-point (big field: 2)")
 
 
 def ship_errors(state: torch.Tensor, setpoint: torch.Tensor) -> torch.Tensor:
@@ -83,9 +113,10 @@ class FixedProportional(torch.nn.Module):
         return (self.k * e[..., 0:1]).clamp(-math.pi / 12, math.pi / 12)
 
 
-def fixed_agent(runs: int = 1, seed: int = 0, mu=(75.0, 75.0), sigma=(40.0, 40.0), k: float = 1.0,
-                **_) -> ControlGraph:
-    """Fig. 4.1 with fixed policies and no learners (benchmarks, smoke runs)."""
+def fixed_agent(runs: int = 1, seed: int = 0, mu: list[float] = (75.0, 75.0), sigma: list[float] = (40.0, 40.0),
+                k: float = 1.0) -> ControlGraph:
+    """Fig. 4.1 with fixed policies and no learners (benchmarks, smoke runs): C_H draws set-points
+    from N(mu, sigma^2), C_L is ``u = |k| * heading error``."""
     return ship_steering_graph(FixedSetPoint(mu, sigma, seed=seed), FixedProportional(k))
 
 
@@ -93,28 +124,20 @@ def _heading_error(e: torch.Tensor) -> torch.Tensor:
     return e[..., 0:1]
 
 
-def hcgl_agent(runs: int = 1, seed: int = 0, *, high: dict | None = None, low: dict | None = None,
-               gamma: float = 0.99) -> ControlGraph:
-    """The HCGL agent of thesis §4.3.1 on Fig. 4.1 (settings of REFERENCE §3 "Ship small").
+def hcgl_agent(runs: int = 1, seed: int = 0, *, high: ShipHigh | dict | None = None,
+               low: ShipLow | dict | None = None, gamma: float = 0.99) -> ControlGraph:
+    """The HCGL agent of thesis §4.3.1 on Fig. 4.1 (the original code's settings, small field).
 
-    C_H: GPOMDP on a constant-mean diagonal Gaussian set-point policy (mean and std learned, from
-    mu and sigma), adaptive step
-    ``eps``, fit every ``fit_every`` of its episodes, its own gamma 1 (R_gamma already discounts;
-    ``reward``: R_gamma's mode, ``"discounted"`` or the original's ``"episode_discounted"``).
-    C_L: PGPE on ``u = |k| * heading error`` with ``k ~ N(mu, sigma^2)`` per induced episode,
-    adaptive step ``eps``, fit every ``fit_every`` induced episodes of ``horizon`` steps or until
-    within ``close`` metres of the set-point; its episodic returns discounted with ``gamma``.
+    C_H (:class:`ShipHigh`): GPOMDP on a constant-mean diagonal Gaussian set-point policy (mean and
+    std learned, from mu and sigma), its own gamma 1 (R_gamma already discounts).  C_L
+    (:class:`ShipLow`): PGPE on ``u = |k| * heading error``; its episodic returns discounted with
+    ``gamma``.  ``high`` / ``low`` may be dicts of their fields (unknown keys fail by name).
     """
     from ..learners import GPOMDP, PGPE, AdaptiveStep
     from ..policies import (BlackBoxPolicy, DiagonalGaussianDistribution, DiagonalGaussianPolicy, ProportionalPolicy,
                             constant_feature)
 
-    h = {"mu": [75.0, 75.0], "sigma": [40.0, 40.0], "eps": 10.0, "fit_every": 20, "reward": "discounted",
-         **(high or {})}
-    if h["reward"] not in ("discounted", "episode_discounted"):
-        raise ValueError(f"ship-steering C_H: reward must be 'discounted' or 'episode_discounted', got "
-                         f"{h['reward']!r} (set agent.high.reward)")
-    lo = {"mu": 0.0, "sigma": 1e-3, "eps": 5e-4, "fit_every": 10, "horizon": 100, "close": 0.2, **(low or {})}
+    h, lo = asdict(coerce(ShipHigh, high, "agent.high")), asdict(coerce(ShipLow, low, "agent.low"))
     # constant mean (a linear policy on the constant feature) and learned diagonal std, as the original
     high_policy = DiagonalGaussianPolicy(4, 2, std=h["sigma"], n_runs=runs, features=constant_feature, n_features=1,
                                          weights=torch.as_tensor(h["mu"], dtype=torch.float64).unsqueeze(0), seed=seed)

@@ -1,0 +1,64 @@
+"""The top-level keys of a training run (``conf/config.yaml``) as typed dataclasses.
+
+Their values live in ``conf/config.yaml`` (each key has a comment there); these classes say what a
+value may be, and :func:`hcgl_torchrl.config.validate` reads them.  Fields without a default must
+be present; those with ``None`` may be absent (keys a component's group may leave out).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ..experiments.flat import FlatLearner
+from ..experiments.prey_predator import PreyHigh
+from .fields import setting
+
+__all__ = ["RunConfig", "TrainerConfig", "LoggerConfig", "DTYPES", "BACKENDS"]
+
+DTYPES = (None, "float32", "float64")
+BACKENDS = ("csv", "wandb")
+
+
+@dataclass
+class TrainerConfig:
+    """``trainer.*``: the epoch loop (docs/train.md, "The epoch loop")."""
+    epochs: int = setting(ge=0, help="epochs after the initial evaluation (epoch 0)")
+    train_episodes: int = setting(ge=0, help="training episodes per run and epoch")
+    eval_episodes: int = setting(ge=1, help="evaluation episodes per run and epoch")
+    steps_per_batch: int = setting(ge=1, help="control cycles per collector batch")
+    max_batches_per_phase: int = setting(ge=1, help="safety bound on collector batches per phase")
+    save_transitions: bool = setting(help="save the last evaluation epoch's transitions (read by irl/)")
+    synchronous: bool | None = setting(None, help="train in synchronous waves")
+    freeze: dict[str, int] | None = setting(None, help="block -> number of first training epochs without learning")
+
+
+@dataclass
+class LoggerConfig:
+    """``logger.*`` (``logger=csv|wandb``)."""
+    backend: str = setting(choices=BACKENDS, help="logger=csv|wandb")
+    project: str | None = setting(None, help="W&B project name")
+    offline: bool | None = setting(None, help="W&B: write offline (true) or log online")
+
+
+@dataclass
+class RunConfig:
+    """Every top-level key of a run.  ``env`` and ``agent`` are checked against their ``_target_``
+    factory's signature (:mod:`hcgl_torchrl.config.validate`); ``irl`` by ``irl.experiments``."""
+    name: str = setting(nonempty=True, help="the experiment's name (conf/exp/*.yaml set it)")
+    seed: int = setting(ge=0, help="seeds of every generator are derived from it")
+    runs: int = setting(ge=1, help="the number of runs R")
+    envs_per_run: int = setting(ge=1, help="environments per run E")
+    gamma: float | None = setting(gt=0, le=1, help="null takes the env's `gamma`")
+    observation_key: Any = setting(type=str | list[str], nonempty=True, help="a key (`observation`, nested as `agent.pos`) "
+                                                              "or a non-empty list of keys")
+    dtype: str | None = setting(choices=DTYPES, help="the simulation's floating dtype; null keeps the env's")
+    threads: int = setting(ge=1, help="torch intra-op threads")
+    resume: str | None = setting(help="an earlier run directory to continue (null: a fresh run)")
+    progress: bool = setting(help="show a progress bar over epochs")
+    trainer: TrainerConfig = setting(help="the epoch loop")
+    logger: LoggerConfig = setting(help="the TorchRL logger")
+    learner: FlatLearner | None = setting(None, help="the flat baselines' learner group")
+    high: PreyHigh | None = setting(None, help="prey-predator C_H group (high=dqn|ddqn), read through agent.high")
+    env: Any = setting(None, help="the env factory and its keyword arguments")
+    agent: Any = setting(None, help="the agent factory and its keyword arguments")
+    irl: Any = setting(None, help="the IRL experiments' settings (conf/irl/)")
