@@ -42,7 +42,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 import hcgl_torchrl.config.store  # noqa: F401  (the settings dataclasses in Hydra's ConfigStore)
 from hcgl_torchrl.config import ConfigError
 from hcgl_torchrl.config.cli import precheck
-from hcgl_torchrl.config.validate import validate
+from hcgl_torchrl.config.validation import validate
 from hcgl_torchrl.runtime.contract import (_check_observation_keys, _factory, _gamma, _instantiate, env_gamma,
                                            make_env, observation_key)
 from hcgl_torchrl.runtime.outputs import RunDir

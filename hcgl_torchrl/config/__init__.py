@@ -12,9 +12,9 @@ __all__ = ["ConfigError", "setting", "check", "coerce", "validate"]
 
 
 def __getattr__(name):
-    # imported on first use: the experiments' modules import .fields, and .validate imports them back
+    # imported on first use: the experiments' modules import .fields, and .validation imports them back
     if name == "validate":
-        from .validate import validate
+        from .validation import validate
 
         return validate
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -100,7 +100,7 @@ def precheck(argv: list[str], conf_dir: Path, config_name: str = "config") -> No
     from omegaconf.errors import OmegaConfBaseException
 
     from .fields import ConfigError
-    from .validate import validate
+    from .validation import validate
 
     flags, overrides = parse_argv(argv)
     if flags.get("inspect") or "cfg" in flags or "info" in flags or "config_path" in flags or "rerun" in flags:

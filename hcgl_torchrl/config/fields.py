@@ -104,7 +104,10 @@ def describe(tp) -> str:
         return " or ".join(describe(a) for a in _args(tp))
     if o in (list, tuple) or tp in (list, tuple):
         a = _args(tp)
-        return f"a list of {describe(a[0])}s" if a and a[0] is not Any else "a list"
+        if not a or a[0] is Any:
+            return "a list"
+        inner = describe(a[0]).removeprefix("a ").removeprefix("an ")
+        return f"a list of {inner}s" if " " not in inner else f"a list of ({inner})"
     if o is dict or tp is dict:
         return "a mapping"
     return {bool: "true or false", int: "an int", float: "a number", str: "a string"}.get(tp, str(tp))

@@ -43,7 +43,7 @@ class LoggerConfig:
 @dataclass
 class RunConfig:
     """Every top-level key of a run.  ``env`` and ``agent`` are checked against their ``_target_``
-    factory's signature (:mod:`hcgl_torchrl.config.validate`); ``irl`` by ``irl.experiments``."""
+    factory's signature (:mod:`hcgl_torchrl.config.validation`); ``irl`` by ``irl.experiments``."""
     name: str = setting(nonempty=True, help="the experiment's name (conf/exp/*.yaml set it)")
     seed: int = setting(ge=0, help="seeds of every generator are derived from it")
     runs: int = setting(ge=1, help="the number of runs R")

@@ -16,7 +16,7 @@ import inspect
 from hydra.core.config_store import ConfigStore
 
 from .fields import _dataclass_in
-from .validate import _hints
+from .validation import _hints
 
 __all__ = ["AGENTS", "register", "factory_node"]
 

@@ -213,7 +213,7 @@ class SegwayHigh:
     and ``beta`` / ``eps``): ``alpha_ref = |k_H| s``, ``k_H ~ N(mu, sigma^2)`` drawn once per episode."""
     learner: str = setting("rwr", choices=ALGOS, help="RWR (temperature beta) or REPS (KL bound eps)")
     mu: Any = setting(0.0, type=float | list[float], help="initial mean of the gain (a number: every component)")
-    sigma: Any = setting(0.02, type=float | list[float], gt=0, help="initial std of the gain")
+    sigma: Any = setting(0.02, type=float | list[float], ge=0, help="initial std of the gain (0: no exploration)")
     fit_every: int = setting(50, ge=1, help="update after this many of C_H's episodes (= env episodes) *(orig)*")
     beta: float = setting(1e-2, gt=0, help="RWR: temperature of the exponential reward transformation")
     eps: float = setting(5e-2, gt=0, help="REPS: KL bound of each update")
@@ -223,7 +223,7 @@ class SegwayHigh:
 class SegwayLow(SegwayHigh):
     """C_L of the Segway HCGL agent (thesis §4.3.2, ``agent.low.*``): ``u = |k|' phi``, ``k ~ N(mu,
     sigma^2 I_3)`` drawn once per episode."""
-    sigma: Any = setting(2.0, type=float | list[float], gt=0, help="initial std of the gains")
+    sigma: Any = setting(2.0, type=float | list[float], ge=0, help="initial std of the gains (0: no exploration)")
     fit_every: int = setting(25, ge=1, help="update after this many episodes")
     beta: float = setting(2e-3, gt=0, help="RWR: temperature of the exponential reward transformation")
 

@@ -236,8 +236,8 @@ def test_prey_avoidance_rotation_and_inversion():
 def test_prey_orig_policy_hand_computed():
     # prey_policy="orig" (module docstring a-c): gain 1/pi per 0.1 s step, i.e. omega = error / (0.1 pi)
     env = PreyPredatorEnv([6], dtype=F64, prey_policy="orig")
-    # the class default stays the text reading (old run directories resume with their prey)
-    assert PreyPredatorEnv([1]).params.prey_policy == "text"
+    # the class default is the experiments' prey, the original's
+    assert PreyPredatorEnv([1]).params.prey_policy == "orig"
     s = torch.tensor([
         # free, flight direction 0, heading pi/2: error -pi/2 -> -5 rad/s, clipped
         [-1.0, 0.0, 0.0, 0.0, 0.0, math.pi / 2],

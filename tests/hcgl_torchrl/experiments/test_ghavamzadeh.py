@@ -236,7 +236,7 @@ def test_ghavamzadeh_config_matches_the_thesis():
     assert sched(torch.tensor([3249, 3250, 3300])).tolist() == pytest.approx([0.1, 0.1 / 1.01, 0.1 / 1.01 ** 2])
     pl = agent.blocks["C_plus"].policy
     assert pl.n_features == 3 * 5 * 5 * 10 and pl.std().flatten().tolist() == pytest.approx([0.03] * 2)
-    with pytest.raises(ValueError, match="unknown high setting"):
+    with pytest.raises(ValueError, match=r"`agent\.high\.lamda` is unknown: did you mean `lam`"):
         ghavamzadeh_agent(high={"lamda": 0.9})
     with pytest.raises(ValueError, match="n_envs must be a positive int"):
         ghavamzadeh_agent(n_envs=0)

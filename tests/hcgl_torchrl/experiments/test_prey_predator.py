@@ -179,7 +179,7 @@ def test_configs(high, double):
     # the original's std 0.1 and step 2e-4 per 0.1 s step, in m/s: 1.0 and 2e-4 / 0.1^2
     torch.testing.assert_close(low.policy.sigma, torch.full((2, 2), 1.0, dtype=torch.float64))
     assert low.learner.step.eps == pytest.approx(2e-2)
-    assert cfg.env.prey_policy == "orig" and instantiate(cfg.env, batch_size=[1]).params.prey_policy == "orig"
+    assert "prey_policy" not in cfg.env and instantiate(cfg.env, batch_size=[1]).params.prey_policy == "orig"
     # the original's Fourier normalisation by default, the thesis's on request
     torch.testing.assert_close(low.policy.features.low, torch.tensor([0.0, -math.pi], dtype=torch.float64))
     thesis = _cfg(["+exp=prey_predator", "agent.low.fourier_bounds=thesis"])
@@ -193,7 +193,7 @@ def test_configs(high, double):
     fol_agent = instantiate(fol.agent, runs=1, seed=0, _convert_="all")
     assert isinstance(fol_agent.blocks["C_H"].policy, FollowPrey)
     torch.testing.assert_close(fol_agent.blocks["C_L"].policy.sigma, torch.full((1, 2), 1.0, dtype=torch.float64))
-    assert fol.env.prey_policy == "orig"
+    assert instantiate(fol.env, batch_size=[1]).params.prey_policy == "orig"
 
 
 def test_fourier_bounds_thesis_and_orig_by_hand():

@@ -184,7 +184,7 @@ def test_freeze_keeps_a_block_built_frozen_and_checks_names():
 
 
 def test_unknown_learner_is_named():
-    with pytest.raises(ValueError, match=r"segway high: learner must be one of \('rwr', 'reps'\), got 'pgpe'"):
+    with pytest.raises(ValueError, match=r"`agent\.high\.learner` = 'pgpe' is not allowed: expected one of rwr, reps"):
         hcgl_agent(runs=1, high={"learner": "pgpe"})
     with pytest.raises(ValueError, match="segway flat: learner must be one of"):
         flat_agent(runs=1, learner="gpomdp")

@@ -13,5 +13,5 @@ def test_high_reward_mode_reaches_the_accumulator(mode):
 
 
 def test_bad_high_reward_names_the_key():
-    with pytest.raises(ValueError, match=r"reward must be .*got 'mean'.*agent\.high\.reward"):
+    with pytest.raises(ValueError, match=r"`agent\.high\.reward` = 'mean' is not allowed: expected one of discounted, episode_discounted"):
         hcgl_agent(high={"reward": "mean"})
