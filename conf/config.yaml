@@ -1,6 +1,8 @@
 # hcgl_torchrl: every experiment is `python train.py +exp=<name>` (or, from a folder of your own,
 # `python -m hcgl_torchrl.train --config-dir ./conf +exp=<name>`, docs/train.md); any field below can
-# be overridden on the command line (`runs=5 trainer.epochs=3`).
+# be overridden on the command line (`runs=5 trainer.epochs=3`).  Types and ranges of these keys:
+# hcgl_torchrl.config.schema (RunConfig); an agent's settings and defaults are dataclasses of its
+# experiment module (docs/train.md, "Config keys and their checks"); `--cfg job` shows every key.
 defaults:
   - env: ship_steering_small
   - agent: ship_steering_fixed
