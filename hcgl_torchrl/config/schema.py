@@ -49,8 +49,8 @@ class RunConfig:
     runs: int = setting(ge=1, help="the number of runs R")
     envs_per_run: int = setting(ge=1, help="environments per run E")
     gamma: float | None = setting(gt=0, le=1, help="null takes the env's `gamma`")
-    observation_key: Any = setting(type=str | list[str], nonempty=True, help="a key (`observation`, nested as `agent.pos`) "
-                                                              "or a non-empty list of keys")
+    observation_key: Any = setting(type=str | list[str], nonempty=True,
+                                   help="a key (`observation`, nested as `agent.pos`) or a non-empty list of keys")
     dtype: str | None = setting(choices=DTYPES, help="the simulation's floating dtype; null keeps the env's")
     threads: int = setting(ge=1, help="torch intra-op threads")
     resume: str | None = setting(help="an earlier run directory to continue (null: a fresh run)")

@@ -250,7 +250,8 @@ class GhavamzadehHigh:
     lr: float = setting(0.08, gt=0, help="Q(lambda)'s learning rate")
     traces: str = setting("accumulating", choices=("accumulating", "replacing"), help="eligibility traces")
     target: str = setting("mdp", choices=("mdp", "smdp"),
-                          help="mdp: fixed per-decision discount gamma (the original's view of each level); smdp: gamma^N")
+                          help="mdp: fixed per-decision discount gamma (the original's view of each level); "
+                               "smdp: gamma^N")
     epsilon: float = setting(0.1, ge=0, le=1, help="epsilon-greedy: epsilon for the first epsilon_delay training "
                                                   "episodes (4 epochs x 800) ...")
     epsilon_delay: int = setting(3200, ge=0, help="... then ...")
@@ -274,7 +275,8 @@ class GhavamzadehLow:
     gamma: float = setting(0.99, gt=0, le=1, help="discount of the induced episodes")
     n_tilings: int = setting(3, ge=1, help="tilings of the subtask state")
     n_tiles: list[int] = setting([5, 5, 10], ge=1, length=3, help="tiles per axis of (x', y', theta')")
-    horizon: int | None = setting(300, ge=1, help="safety bound on a subtask episode (steps; null: none, as the thesis)")
+    horizon: int | None = setting(300, ge=1,
+                                  help="safety bound on a subtask episode (steps; null: none, as the thesis)")
 
 
 def _low_level(runs: int, seed: int, lo: dict):
