@@ -123,7 +123,7 @@ def check_fresh_run_dir(run_dir: Path) -> None:
     the two fixes.  Hydra's own ``.hydra/`` and log files do not count."""
     used = [n for n in ("config.yaml", "checkpoints", "metrics.csv") if (Path(run_dir) / n).exists()]
     if used:
-        raise ValueError(f"run directory {run_dir} already holds a run ({', '.join(used)}); continue it with "
+        raise ConfigError("hydra.run.dir", f"run directory {run_dir} already holds a run ({', '.join(used)}); continue it with "
                          f"resume={run_dir}, or start a fresh run elsewhere with hydra.run.dir=<new dir>")
 
 

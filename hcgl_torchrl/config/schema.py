@@ -54,8 +54,8 @@ class RunConfig:
     dtype: str | None = setting(choices=DTYPES, help="the simulation's floating dtype; null keeps the env's")
     threads: int = setting(ge=1, help="torch intra-op threads")
     resume: str | None = setting(help="an earlier run directory to continue (null: a fresh run)")
-    resume_epoch: int | None = setting(None, ge=0, help="with resume: the epoch whose checkpoint to continue from "
-                                                        "(checkpoints/epoch_NNNN.pt); null: the last")
+    resume_epoch: int | None = setting(ge=0, help="with resume: the epoch whose checkpoint to continue from "
+                                                  "(checkpoints/epoch_NNNN.pt); null: the last")
     progress: bool = setting(help="show a progress bar over epochs")
     trainer: TrainerConfig = setting(help="the epoch loop")
     logger: LoggerConfig = setting(help="the TorchRL logger")

@@ -69,13 +69,15 @@ def zero_rudder_agent(runs, seed):
 def _save_run(run_dir, env_target, agent_target, runs, envs, epoch):
     """A run directory as train.py leaves it: config.yaml and a checkpoint of ``epoch``."""
     import hcgl_torchrl.train as train
-    from omegaconf import OmegaConf
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf, open_dict
 
-    cfg = OmegaConf.create({"name": "tiny", "seed": 0, "runs": runs, "envs_per_run": envs, "gamma": 1.0,
-                            "observation_key": "observation", "dtype": None, "threads": 1,
-                            "trainer": {"steps_per_batch": 2},
-                            "env": {"_target_": f"{__name__}.{env_target}"},
-                            "agent": {"_target_": f"{__name__}.{agent_target}"}})
+    with initialize_config_dir(config_dir=str(train.CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["name=tiny", f"runs={runs}", f"envs_per_run={envs}",
+                                                        "gamma=1.0", "trainer.steps_per_batch=2"])
+    with open_dict(cfg):
+        cfg.env = {"_target_": f"{__name__}.{env_target}"}
+        cfg.agent = {"_target_": f"{__name__}.{agent_target}"}
     env, agent = train.build(cfg)
     out = RunDir(run_dir)
     out.save_checkpoint(train.checkpoint_content(cfg, epoch, [], env, agent, 0, 0.0, 0.0))
