@@ -52,7 +52,8 @@ def test_refusal_from_the_command_line(tmp_path):
     before = _snapshot(run_dir)
     p = _cli([*FAST, "seed=1", f"hydra.run.dir={run_dir}"], tmp_path)
     out = p.communicate(timeout=300)[0]
-    assert f"ValueError: run directory {run_dir} already holds a run" in out and f"resume={run_dir}" in out
+    assert p.returncode == 2 and out.count("\n") == 1, out   # one line, no traceback
+    assert f"hcgl_torchrl: config error: run directory {run_dir} already holds a run" in out and f"resume={run_dir}" in out
     after = _snapshot(run_dir)
     assert {k: v for k, v in after.items() if not k.startswith(".hydra/") and k != "train.log"} == \
         {k: v for k, v in before.items() if not k.startswith(".hydra/")}
