@@ -4,8 +4,8 @@
 # set-point *(orig)*.  Fit schedules as the small experiment (the thesis: "the settings for our
 # framework are the same of the small environment experiment") in the original code's sense: C_H
 # fits 10 times per epoch, every ep_per_epoch // n_iterations_hier = 800 // 10 = 80 of its episodes
-# (small: 200 // 10 = 20) *(orig)*; 5 runs ended at J -88.36 with 20, -87.53 with 80
-# (docs/ship_steering_big.md, "C_H's fit schedule").
+# (small: 200 // 10 = 20) *(orig)*; fits every 20 and every 80 compared: docs/ship_steering_big.md,
+# "C_H's fit schedule".
 defaults:
   - /hcgl_schema/agent/ship_steering_hcgl@_here_
   - _self_

@@ -1,16 +1,16 @@
 # @package _global_
 # Thesis §4.3.1 "Big environment": the Ghavamzadeh two-level agent (Fig. 4.3) on the 1000 m field,
-# 50 epochs x 800 train + 50 eval episodes.  Original final J -92.7 +- 2.4, L 163.
+# 50 epochs x 800 train + 50 eval episodes.  The original's final J and L beside ours:
+# docs/ship_steering_big.md, "Results".
 defaults:
   - override /env: ship_steering_big
   - override /agent: ship_steering_big_ghavamzadeh
 name: ship_steering_big_ghavamzadeh
 runs: 5
-# 50 environments per run (until 2026-12-17: 200), as the HCGL experiment: with E environments a
-# run's learners fit on episodes drawn with parameters several updates old.  This agent learns faster
-# early with 50 (mean J of epochs 5-10: -91.4 against -92.8 with 200, 5 runs) and is level with the
-# 200-per-run curve from epoch 11 and at the end (e41-50: -89.59 against -89.60; docs/ship_steering_big.md,
-# "Environments per run").  The original ran one environment per run.
+# 50 environments per run, as the HCGL experiment: with E environments a run's learners fit on
+# episodes drawn with parameters several updates old.  This agent learns faster early with 50 than
+# with 200 and ends level with it (docs/ship_steering_big.md, "Environments per run").  The original
+# ran one environment per run.
 envs_per_run: 50
 trainer:
   epochs: 50

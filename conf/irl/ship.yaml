@@ -5,7 +5,8 @@ experiment: ship
 counts: [10, 30, 100, 300]
 repetitions: 2
 # Discount of the ship (Appendix A.3) and the episode cut (the environment's horizon is 5000; with
-# gamma 0.99 the steps after 400 weigh 1.8% of a return, the gate is reached in about 270 steps).
+# gamma 0.99 the steps after 400 weigh 0.99^400 < 2% of a return, and the trained expert reaches the
+# gate well within 400 steps, docs/irl_ship.md).
 gamma: 0.99
 horizon: 400
 # Methods: some_irl (plain), some_irl_hessian, some_irl_curvature, csi, scirl.
@@ -38,7 +39,7 @@ imitator:
 # negative, else the value at the unconstrained optimum -- no tile reward makes the estimated Hessian negative
 # definite here, docs/irl_ship.md) | skip (count as failed) | raise.
 # hessian.solver: cuts (cutting planes, irl/phase2/hessian_cuts.py: the cvxpy SDP of irl/phase2/solvers.py
-# needed > 4 GB and minutes for the 108 policy parameters) or sdp.
+# builds a 108 x 108 cone over the policy parameters, too large in memory and time here) or sdp.
 constraints:
   hessian:
     eps: 0.05
@@ -63,7 +64,8 @@ rbf_variant:
   methods: [some_irl, some_irl_hessian, some_irl_curvature]
 # Optionally SOME-IRL works only on the policy parameters the demonstrations excite: sum_t f_p(x_t)^2 >=
 # tol * max (an RBF never visited leaves the return flat along its parameter and the Hessian singular).
-# 0 (default, the thesis): all 108.  1e-3 keeps 16 of them at N = 300 (docs/irl_ship.md).
+# 0 (default, the thesis): all 108.  A positive tol such as 1e-3 keeps a small subset (how many, and the
+# effect: docs/irl_ship.md, "SOME-IRL with 108 policy parameters").
 policy_excitation_tol: 0.0
 # Pre-processing of SOME-IRL (orig), as in irl/lqr.yaml.
 drop:

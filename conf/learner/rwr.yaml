@@ -8,5 +8,6 @@ sigma: 0.4
 beta: 0.7
 fit_every: 20
 # Weighted fit with the unbiased variance estimate (as the original code); false: plain weighted ML,
-# whose variance collapses within a few epochs here (final J -70.3 +- 16.2 with 20 runs).
+# whose variance collapses within a few epochs here and stalls the search (docs/ship_steering.md,
+# "Where we depart and what we found").
 unbiased: true
