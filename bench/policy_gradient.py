@@ -5,8 +5,8 @@ The shape of the Ghavamzadeh agent's subtask learners (docs/ship_steering_big.md
 induced episodes per update, up to 150 decisions, a diagonal Gaussian with 750 tile features and 1
 action (751 parameters).  Each line is a ratio in one process (this machine is noisy):
 
-- ``GPOMDP.estimate`` against the same estimator written as one pass over ``[R, n, T, P]`` (the
-  form before 2026-12-17), and their largest difference;
+- ``GPOMDP.estimate`` (chunked over the parameter components) against the same estimator written as
+  one pass over ``[R, n, T, P]``, and their largest difference;
 - ``per_run_linear`` (one GEMM over every run's weights) against gathering each row's weights, for
   the 50k-row score at an update and for a 1000-row control cycle.
 

@@ -161,9 +161,10 @@ class BatchedEnv(EnvBase):
     def _check_finite_action(self, action: torch.Tensor, t: torch.Tensor) -> None:
         """Raise on the first NaN or infinite action entry.
 
-        Fast path: one sum and one host sync per step, ~2-4 us on CPU (a NaN or inf entry makes the
-        sum NaN or inf; a sum that overflows on finite entries falls through to the exact test and
-        passes).  ``torch.isfinite(action).all()`` costs 2-6x more."""
+        Fast path: one sum and one host sync per step (a NaN or inf entry makes the sum NaN or inf; a
+        sum that overflows on finite entries falls through to the exact test and passes), cheaper than
+        ``torch.isfinite(action).all()``, which allocates a mask first (the check's cost per step:
+        ``python -m bench.envs``, ``check_us_*``)."""
         if math.isfinite(action.sum().item()):
             return
         bad = ~torch.isfinite(action).all(-1)

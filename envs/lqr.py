@@ -3,7 +3,7 @@
 Dynamics ``x(t+1) = A x(t) + B u(t)``, reward ``r(t) = -x(t)' Q x(t) - u(t)' R u(t)`` (on the state
 *before* the transition, as in the thesis formula), no absorbing state, horizon 50, gamma 0.9.
 
-The IRL experiments parametrise the reward linearly (REFERENCE §2): ``Q(omega) = sum_k omega_k Q_k``
+The IRL experiments parametrise the reward linearly (thesis §5.6.1, the original code's family): ``Q(omega) = sum_k omega_k Q_k``
 and ``R(omega) = sum_k omega_k R_k`` with ``Q_k`` diagonal, 0.9 at ``(k, k)`` and 0.1 elsewhere on the
 diagonal, and ``R_k`` diagonal, 0.1 at ``(k, k)`` and 0.9 elsewhere.  :func:`lqr_irl_matrices` builds
 them and :meth:`LQREnv.reward_features` gives the per-``k`` rewards ``-x'Q_k x - u'R_k u``.

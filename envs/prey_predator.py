@@ -19,8 +19,8 @@ intersects the predator-prey segment (line of sight).  Horizon 500, gamma 0.99.
 Obstacles (A.5): the segment ``(1, 3.48)-(5, 3.48)`` and the chain ``(-3, -1.5)-(-3, 1.25)-(-1.48,
 1.25)-(-1.48, -1.5)``, plus the four field borders for motion.
 
-Departures / interpretations (A.5 leaves them open; *(orig)* marks choices of the original code as
-recorded in REFERENCE §2):
+Departures / interpretations (A.5 leaves them open; *(orig)* marks choices of the original code,
+AIRLab-POLIMI/mushroom_hierarchical):
 
 * **Collisions** *(orig)*: a robot whose move segment ``p -> p + v dt (cos, sin)`` would cross an
   obstacle or border segment stops at ``stop_fraction = 0.99`` of the way to the nearest

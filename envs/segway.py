@@ -32,7 +32,8 @@ Where we depart from, or choose within, the thesis text:
   DOP853, used here at a fixed step, without its error estimator) reaches ~1e-8 with 2 sub-steps
   at a fraction of that cost.  Default: ``integrator="dop853"``, ``n_substeps=None`` meaning
   ``ceil(dt / 0.01)`` (2 at the thesis ``dt``); ``integrator="rk4"`` is available (by default with
-  ``ceil(dt / 0.00125)`` sub-steps, 16 at the thesis ``dt``, about 2.5x slower for similar accuracy).
+  ``ceil(dt / 0.00125)`` sub-steps, 16 at the thesis ``dt``: 64 stage evaluations per period against
+  DOP853's 24, for similar accuracy).
   In float32 (the default dtype) rounding dominates: trajectories agree with float64 to ~1e-5
   relative.  The environment is not differentiable (the integrator writes into reused buffers).
 * **Control period.**  The thesis text says the torque is applied for ``dt = 0.02`` s (our default);
@@ -333,7 +334,7 @@ class SegwayEnv(BatchedEnv):
         Z = torch.empty((2, W, N), dtype=dtype, device=device)
         za, zb = Z.unbind(0)
         aw = torch.empty((2, N), dtype=dtype, device=device)
-        # Gathers that transpose faster than .T.contiguous() on [N, 4] (about 2x on CPU):
+        # Gathers that transpose faster than .T.contiguous() on [N, 4] on CPU:
         # x [N, 4] (flat) -> rows [alpha, w_a, s, w_b]; F @ Z rows [s, alpha, w_a, w_b] -> [N, 4] (flat).
         k = torch.arange(N, device=device)
         perm_in = torch.cat([4 * k + 1, 4 * k + 2, 4 * k, 4 * k + 3])

@@ -13,7 +13,7 @@ the ship leaves the field, ``0`` when the last transition crossed the gate, ``-1
 field and crossing the gate end the episode (``terminated``).  Horizon 5000 control steps (then
 ``truncated``), gamma 0.99.  Observation ``[x, y, theta, omega]`` ``[*B, 4]``, action ``u`` ``[*B, 1]``.
 
-Presets (thesis Tables A.1/A.2 and REFERENCE §2):
+Presets (thesis Tables A.1/A.2; *(orig)*: the original code's setting where the thesis gives none):
 
 * ``small``: field ``[0, 150]^2``, gate ``(100, 120)-(120, 100)``, ``n = 3``, ``r_out = -100``, start
   ``(0, 0, pi/2, 0)`` *(orig)*.

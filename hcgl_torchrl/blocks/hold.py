@@ -1,4 +1,4 @@
-"""Hold block (REFERENCE §1): latches its input when an alarm is received, outputs it until the next."""
+"""Hold block (thesis §4.1): latches its input when an alarm is received, outputs it until the next."""
 from __future__ import annotations
 
 import torch

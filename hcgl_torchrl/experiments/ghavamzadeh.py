@@ -53,18 +53,19 @@ Where the thesis text leaves things open, what we chose (*interpretation*):
   ("initial standard deviation"), GPOMDP fit every 50 induced episodes *(orig)*, gamma 0.99.
   Departure: the step is the norm-bounded one of §3.9.1 with ``eps = 0.08`` (``low.step:
   adaptive``, the default) rather than the thesis's "learning rate fixed at 0.08" (``low.step:
-  fixed``).  With the fixed rate the first GPOMDP gradients have norms of about 2000 (scores
-  ``~1/sigma = 33`` per step times returns of +-100), so the first update moves the parameters by
-  about 170 and the std from 0.03 to about 140, and after three updates to about 3900: a random
-  bang-bang rudder that no longer learns (straight subtask alone, 2 runs x 50 envs, 12 batches of 150
-  steps: subtask return -87 -> -91).  With the adaptive step (``||delta|| = sqrt(0.08) = 0.28``) the
-  same check goes from -87 to about -62 .. -68.  The tiles are ``Tiles.generate(3, [5, 5, 10])`` over
-  ``[0, 150]^2 x [-pi, pi]``; the subtask state may leave the box on the last step, where the tiles
-  clamp.
+  fixed``).  With the fixed rate the first GPOMDP gradients are large (scores ``~1/sigma = 33`` per
+  step times returns of +-100, summed over the episode), so the first updates move the parameters
+  and the std by orders of magnitude more than the std's 0.03: a random bang-bang rudder that no
+  longer learns.  The adaptive step bounds each move at ``||delta|| = sqrt(0.08) = 0.28`` (both
+  rules on the straight subtask alone: docs/ship_steering_big.md, "Where we depart").  The tiles
+  are ``Tiles.generate(3, [5, 5, 10])`` over ``[0, 150]^2 x [-pi, pi]``; the subtask state may leave
+  the box on the last step, where the tiles clamp.
 * Departure: a safety horizon ``low.horizon`` (default 300 steps) on the low-level episode, which
   in the thesis ends only at the goal or on leaving the square; a policy that circles inside the
   square would otherwise keep C_H from deciding for up to the environment's 5000 steps, and the
-  GPOMDP batch grows with the longest episode.  Crossing the 150 m square takes about 60-120 steps.
+  GPOMDP batch grows with the longest episode.  A direct crossing is far shorter: the goals lie
+  100 m and 141 m from the starts, about 56 and 79 control steps at 1.8 m per step (3 sub-steps of
+  ``v dt = 0.6`` m).
 * As the thesis notes, the local controllers' absorbing states are not real absorbing states of
   the environment: the block still outputs an action there.
 """

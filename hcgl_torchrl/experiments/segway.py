@@ -17,8 +17,8 @@ rollouts; see docs/segway.md), these conventions make positive gains stabilise:
 * ``phi = [alpha - alpha_ref, d_alpha, d_beta]``  (error = actual - set-point);
 * ``u = |k_1| (alpha - alpha_ref) + |k_2| d_alpha + |k_3| d_beta``.
 
-With ``k_H = 0.19, k_L = (9.4, 1.44, 0.22)`` the Segway balances for the 1500 steps (J = -1048);
-flipping either sign makes it leave the field or fall within 100 steps.
+With ``k_H = 0.19, k_L = (9.4, 1.44, 0.22)`` the Segway balances for the 1500 steps; flipping either
+sign makes it leave the field or fall within 100 steps (tests/hcgl_torchrl/experiments/test_segway.py).
 
 The fall punishment is read from the state (a data edge STATE -> R_L): -10000 where the state
 reached by the transition is outside the environment's box (``|alpha| > alpha_max``, a fall, or
@@ -524,7 +524,7 @@ def best_fixed_gains(env_kwargs: dict | None = None, iters: int = 25, pop: int =
     return best, arg.tolist()
 
 
-# Learning curves of the original code (REFERENCE §3): mean J at epochs 0/1/5/10/20/25.
+# Learning curves the original code reached (docs/segway.md, "Results"): mean J at epochs 0/1/5/10/20/25.
 ORIGINAL_CURVES = {
     "rwr_rwr": {0: -11246, 1: -3475, 5: -1345, 10: -1081, 20: -1044, 25: -1039},
     "reps_rwr": {0: -11249, 1: -4020, 5: -1466, 10: -1120, 20: -1070, 25: -1067},

@@ -42,7 +42,7 @@ class GaussianRBF(FeatureModule):
     distance, i.e. it is *twice the variance*; :attr:`sigma` gives the standard deviation
     ``sqrt(scale / 2)``.  Values lie in ``(0, 1]``, 1 exactly at a centre.  Far from a centre the value
     is floored at ``exp(-80)`` (1.8e-35) in float32 and ``exp(-700)`` (1e-304) in float64 instead of
-    decaying into subnormal numbers or 0, whose CPU arithmetic is 10-30x slower.
+    decaying into subnormal numbers or 0, whose CPU arithmetic takes a much slower path.
 
     Args:
         centers: ``[n_centers, d]`` prototypes :math:`\mu_k` (a ``[n_centers]`` vector for ``d = 1``).
@@ -93,8 +93,8 @@ class GaussianRBF(FeatureModule):
     def _rebuild(self) -> None:
         # Centres on a full row-major grid with one scale per dimension (what generate builds): the
         # exponent separates, sum_i (x_i - u_i)^2 / sigma_i, so forward computes the sum(n_i)
-        # one-dimensional terms and their outer sum (~10x faster than the [..., n_centers, d] distance
-        # tensor for a 20 x 20 grid).  Otherwise: the direct formula.
+        # one-dimensional terms and their outer sum instead of the [..., n_centers, d] distance tensor
+        # (40 terms against 800 entries for a 20 x 20 grid).  Otherwise: the direct formula.
         axes = _grid_axes(self.centers) if self.scale.ndim == 1 else None
         self._axis_sizes = None if axes is None else [int(a.numel()) for a in axes]
         if axes is not None:
@@ -156,7 +156,7 @@ class GaussianRBF(FeatureModule):
             diff = x.unsqueeze(-2) - self.centers.to(x.dtype)  # [..., n_centers, d]
             q = (diff.square() / self.scale.to(x.dtype)).sum(-1)
         # floor exp(-q) at exp(-limit): exponents past the normal range take the CPU's slow path
-        # (10-30x slower exp, in float64 too for the 20 x 20 grid's q ~ 1e4)
+        # (a much slower exp, in float64 too for the 20 x 20 grid's q ~ 1e4)
         limit = _EXP_LIMIT.get(q.dtype) or -math.log(torch.finfo(q.dtype).tiny)
         phi = q.clamp(max=limit).neg_().exp_()
         if self.constant:

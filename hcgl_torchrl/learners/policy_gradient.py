@@ -88,9 +88,9 @@ class GPOMDP(PolicyGradient):
     episodes that reach decision ``j``.
     """
 
-    #: doubles per component chunk of the estimate (~4 MB): the components are independent, and
-    #: chunks that stay in cache are ~6x faster than one pass over a large ``[R, n, T, P]``
-    #: (``python -m bench.policy_gradient``)
+    #: doubles per component chunk of the estimate (4 MB): the components are independent, and
+    #: chunks that stay in cache are faster than one pass over a large ``[R, n, T, P]``
+    #: (the two compared: ``python -m bench.policy_gradient``)
     chunk_elements = 1 << 19
 
     def estimate(self, batch):

@@ -40,8 +40,9 @@ def as_runs(value, n_runs: int, shape: Sequence[int], dtype, name: str) -> torch
 
 
 #: ``per_run_linear`` multiplies by every run's weights in one GEMM up to this many output columns
-#: (runs x outputs), and gathers each row's weights above it (measured on CPU, 1 thread: the GEMM is 9x
-#: faster at 5 runs x 1 output x 750 features x 50k rows, 2.7x at 1 x 2 x 45, 6x slower at 100 x 2 x 20)
+#: (runs x outputs), and gathers each row's weights above it: the GEMM computes every run's product
+#: for every row, which wins for a few runs and loses once runs x outputs is large (CPU, 1 thread;
+#: the two forms compared: ``python -m bench.policy_gradient``)
 PER_RUN_GEMM_MAX_COLUMNS = 16
 
 

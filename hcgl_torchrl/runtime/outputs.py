@@ -257,8 +257,8 @@ def check_buffer_folder(path, checksum: bool = True) -> dict:
     Checks, in order: the folder has ``buffer_metadata.json`` and ``storage/storage_metadata.json``;
     every ``.memmap`` file the tensordict metadata declares exists with ``prod(shape) * itemsize``
     bytes; with a ``checksums.json`` sidecar (written by :meth:`RunDir.save_transitions`), every file
-    it lists has the recorded size and digest (reading every byte once: about 1 ms per MB;
-    ``checksum=False`` skips it).  A folder without the sidecar passes after the first two checks
+    it lists has the recorded size and digest (reading every byte once, which is what takes time on a
+    large buffer; ``checksum=False`` skips it).  A folder without the sidecar passes after the first two checks
     with an :class:`UncheckedBufferWarning`.  Raises :class:`BufferIntegrityError` (a
     ``ValueError``) naming the file, what was expected and what was found.  Files are only opened
     for reading."""

@@ -15,9 +15,11 @@ policy still acts and explores; thesis §4.3.2: the Segway's high level is not u
 two epochs); the block's own ``frozen`` is restored after each of those phases.
 
 Departures: the original code ran one environment per run, one run per process, in synchronised
-episodes.  REFERENCE §3 notes that counting completed episodes per run with partial resets gave the
-same learning curve with 2.4x fewer steps; it biases what learners see towards short episodes
-(docs/train.md), which ``synchronous=True`` (:mod:`~hcgl_torchrl.runtime.waves`) removes.
+episodes.  Restarting each environment as soon as its episode ends and counting completed episodes
+per run saves the steps that synchronised episodes spend waiting for the longest one; it biases what
+learners see towards short episodes (docs/train.md), which ``synchronous=True``
+(:mod:`~hcgl_torchrl.runtime.waves`) removes (both on ship steering: docs/ship_steering.md,
+"Synchronous waves").
 """
 from __future__ import annotations
 
@@ -109,7 +111,7 @@ class Trainer:
         if n_episodes == 0:
             return tracker, stats, kept
         # device=env.device: with the default (policy/storing devices None) TorchRL casts the whole
-        # carrier with .to(env_device) on every step, ~0.3 ms of a ~2.5 ms ship-steering cycle (measured)
+        # carrier with .to(env_device) on every step, a visible part of a ship-steering control cycle
         if learn and self.waves is not None:
             # training in synchronous waves, one per batch boundary, each run exactly its quota of them
             self.waves.start(self.T, quota=-(-n_episodes // self.E))

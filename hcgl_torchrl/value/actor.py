@@ -3,9 +3,9 @@
 Reads ``observation`` ``[*B, d]`` and writes ``action_value`` ``[*B, A]``, the greedy categorical
 ``action`` ``[*B]`` and ``chosen_action_value`` ``[*B, 1]`` — exactly what
 ``QValueActor(net, spec=Categorical(A), action_space="categorical")`` writes (checked by a test) —
-without the ``TensorDictSequential(TensorDictModule(net), QValueModule)`` dispatch, which
-``bench.value`` measured at ~0.3 ms (DQN) / ~0.4 ms (Double DQN) per ``DQNLoss`` call, about 7% of a
-prey-predator update.  ``DQNLoss`` uses it as its value network; the block policy's TorchRL form
+without the ``TensorDictSequential(TensorDictModule(net), QValueModule)`` dispatch, a fixed cost on
+every ``DQNLoss`` call that is a visible part of a prey-predator update (``python -m bench.value``;
+docs/value.md, "Performance").  ``DQNLoss`` uses it as its value network; the block policy's TorchRL form
 (:meth:`QPolicy.td_module`) keeps the genuine ``QValueActor``.
 """
 from __future__ import annotations

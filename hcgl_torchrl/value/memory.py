@@ -3,11 +3,12 @@
 A DQN update at ``R = 25`` on the prey-predator network allocates and frees ~60 MB of
 ``[25, 500, 300]``-sized tensors (15 MB each: activations, gradients, the optimiser's ``sqrt``
 temporary).  With glibc's default heuristics such blocks are returned to the kernel (``munmap`` or
-heap trimming) and the next update faults them in again, zero-filled: ``bench.value`` counted
-~5000 minor page faults per update (~20 MB) and about 0.3 ms per run of the 4.5 ms an update costs
-per run.  :func:`keep_freed_memory` sets ``M_MMAP_THRESHOLD`` to glibc's maximum (32 MiB: smaller
-blocks come from the heap) and ``M_TRIM_THRESHOLD`` to 2 GiB (the heap is not trimmed), after which
-an update faults no pages (measured: 0 per update).  The cost: the process keeps its peak heap.
+heap trimming) and the next update faults them in again, zero-filled, a cost paid on every update.
+:func:`keep_freed_memory` sets ``M_MMAP_THRESHOLD`` to glibc's maximum (32 MiB: smaller blocks come
+from the heap) and ``M_TRIM_THRESHOLD`` to 2 GiB (the heap is not trimmed), so that an update reuses
+the blocks the previous one freed instead of faulting them in again (with and without:
+``python -m bench.value`` and ``HCGL_KEEP_FREED_MEMORY=0``; docs/value.md, "Performance").  The
+cost: the process keeps its peak heap.
 
 It is process-wide (every allocation of the process, the plain-PyTorch loop of ``bench.value``
 included), idempotent, and a no-op off glibc or with ``HCGL_KEEP_FREED_MEMORY=0``.

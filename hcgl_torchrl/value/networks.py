@@ -4,16 +4,16 @@
   ``b_l`` ``[R, 1, out]``) and applied with batched matrix products (``torch.bmm``).  Run ``r``'s
   output depends only on run ``r``'s parameters and inputs, and any elementwise optimiser (SGD,
   RMSprop, Adam) updates each run as if it were alone.  ``bench.value`` compares it with
-  ``torch.func.stack_module_state`` + ``vmap(functional_call)`` (same ``bmm`` underneath): the
-  explicit form measured faster.
+  ``torch.func.stack_module_state`` + ``vmap(functional_call)`` (same ``bmm`` underneath); the
+  explicit form is kept because it is the faster of the two there (``r25_bmm_net`` / ``r25_vmap_net``).
 
   With gradients on, the whole MLP is one ``torch.autograd.Function`` (:class:`_StackedMLPFunction`)
   with a hand-written backward (the textbook one: ``dW = h^T g``, ``db = sum g``, ``g <- g W^T``
   masked by the activation's derivative); forward without gradients (target network, acting) and
   the backward's hidden-layer gradients reuse scratch buffers instead of fresh ``[R, N, H]``
-  tensors, and bias + ReLU is one fused in-place kernel.  At ``R = 25`` the autograd graph of
-  ``baddbmm``/``relu`` allocated and swept ``[25, 500, 300]`` tensors (15 MB, out of L2) about a
-  dozen times per update (figures in ``docs/value.md``).  Gradients equal autograd's (tested
+  tensors, and bias + ReLU is one fused in-place kernel: at ``R = 25`` the autograd graph of
+  ``baddbmm``/``relu`` allocates and sweeps ``[25, 500, 300]`` tensors (15 MB each, out of L2) many
+  times per update (the comparison: docs/value.md, "Performance").  Gradients equal autograd's (tested
   against ``nn.Sequential``).  Not supported through it: ``torch.func`` transforms and double
   backward; the scratch buffers assume one forward/backward at a time per module (no threads).
 * :class:`LinearQ` — ``Q(x, .) = phi(x)^T W_r`` with ``W`` ``[R, F, A]`` (zeros at start), for
@@ -77,14 +77,14 @@ class _Scratch:
 def _layers(x, weights, biases, activation, scratch, save: bool):
     """The MLP on ``x`` ``[R, N, d]``; returns ``(x1, hidden, q)``.
 
-    Layer forms (each measured fastest for its shape with MKL at one thread, per run of
-    ``[500, 4] -> 300 -> 300 -> 9``: see ``docs/value.md``):
+    Layer forms (each chosen as the fastest for its shape with MKL at one thread, per run of
+    ``[500, 4] -> 300 -> 300 -> 9``: docs/value.md, "Performance"):
 
     * first hidden layer: the bias folded into the product, ``[x, 1] @ [W; b]`` (``x1``, the
       augmented input, is kept for the backward pass, where ``x1^T g`` gives ``dW`` and ``db`` in one
       product), then the activation in place;
     * other hidden layers: ``bmm`` then bias + activation in place (one fused kernel for ReLU);
-    * output layer: ``q^T = W^T h^T`` (``[R, out, N]``: ~40% faster than ``h @ W`` for ``out = 9``),
+    * output layer: ``q^T = W^T h^T`` (``[R, out, N]``: faster than ``h @ W`` for a narrow ``out = 9``),
       plus the bias, returned ``[R, N, out]`` contiguous.
 
     Hidden activations are fresh tensors when ``save`` (kept for the backward pass), else scratch

@@ -185,14 +185,14 @@ class RunReplayBuffer(TensorDictReplayBuffer):
 
         The learners' fast path: the sampler, then one ``index_select`` per stored field of the
         storage's TensorDict, as ``sample()`` does, without its locking, prefetch, transform and
-        ``index``-info steps (this buffer has none of them; ~0.2 ms per call) and with
-        ``index_select`` instead of the storage's advanced indexing (``td[index]``: about 6x slower
-        for ``[M, 4]`` fields; 0.24 -> 0.14 ms at ``R = 1``, 3.7 -> 1.3 ms at ``R = 25``).  Same rows,
-        same generator draws as ``sample()`` (tested)."""
+        ``index``-info steps (this buffer has none of them, and they cost time on every call) and with
+        ``index_select`` instead of the storage's advanced indexing (``td[index]``, several times
+        slower for ``[M, 4]`` fields; docs/value.md, "Performance").  Same rows, same generator draws
+        as ``sample()`` (tested)."""
         index, _ = self._sampler.sample(self._storage, self._batch_size)
         R, B = self.n_runs, self.per_run_batch
 
-        def take(v):   # ``[M, 1]`` fields as ``[M]`` (index_select's 2-D path is ~5x slower for them)
+        def take(v):   # ``[M, 1]`` fields as ``[M]`` (index_select's 2-D path is much slower for them)
             flat = v.view(v.shape[0]) if v.dim() > 1 and v[0].numel() == 1 else v
             return torch.index_select(flat, 0, index).view(R, B, *v.shape[1:])
 

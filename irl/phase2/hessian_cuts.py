@@ -5,8 +5,9 @@ Same problem as :func:`~.solvers.hessian_sdp` (thesis eq. 5.6 with the soft thre
     min ||M omega||^2   s.t.  omega on the simplex,  lambda_max(sum_k omega_k H_k) <= -eps,
 
 but without the semidefinite program, whose ``cvxpy`` form stores ``H`` as a ``[P^2, K]`` parameter and
-builds a ``P x P`` cone: for the ship's ``P = 108`` policy parameters and ~190 active features it took
-more than 4 GB and minutes.  Here the LMI is replaced by its linear cuts: ``lambda_max(H(omega)) <= -eps``
+builds a ``P x P`` cone: for the ship's ``P = 108`` policy parameters that is ``11664`` rows per reward
+feature, too large in memory and time to be usable (docs/irl_ship.md, "SOME-IRL with 108 policy
+parameters").  Here the LMI is replaced by its linear cuts: ``lambda_max(H(omega)) <= -eps``
 iff ``v' H(omega) v <= -eps`` for every unit ``v``, and each cut is linear in ``omega``
 (``sum_k omega_k v'H_k v``).  Kelley's method: solve the QP with the cuts found so far, take the
 eigenvectors of ``H(omega)`` whose eigenvalues exceed ``-eps``, add their cuts, repeat until
