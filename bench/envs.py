@@ -10,7 +10,7 @@ For every environment it measures environment steps per second through
       (1.0: free),
 and the ratio of the best batched figure to (a).  ``--no-check-finite`` turns the check off in
 (a)-(c).  The last line printed is one JSON object keyed by
-environment name.  Figures on a shared 2-core machine are noisy: compare ratios from one run.
+environment name.  Absolute figures move with the load on the cores: compare ratios from one run.
 """
 from __future__ import annotations
 

@@ -3,7 +3,7 @@ not a test).
 
 The shape of the Ghavamzadeh agent's subtask learners (docs/ship_steering_big.md): 5 runs x 50
 induced episodes per update, up to 150 decisions, a diagonal Gaussian with 750 tile features and 1
-action (751 parameters).  Each line is a ratio in one process (this machine is noisy):
+action (751 parameters).  Each line is a ratio in one process (absolute timings move with the load):
 
 - ``GPOMDP.estimate`` (chunked over the parameter components) against the same estimator written as
   one pass over ``[R, n, T, P]``, and their largest difference;

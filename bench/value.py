@@ -13,7 +13,7 @@ Gradient updates per second of the prey-predator high-level network (thesis §4.
   stacked network written with ``torch.func.stack_module_state`` + ``vmap(functional_call)`` vs
   the explicit batched matmuls of :class:`~hcgl_torchrl.value.StackedMLP`.
 
-Each figure is the best of ``--repeats`` interleaved rounds (the machine is shared).  Last line:
+Each figure is the best of ``--repeats`` interleaved rounds (the least disturbed by other jobs).  Last line:
 one JSON object, with the two target ratios ``r1_ratio`` (>= 0.8 wanted) and ``r25_speedup``
 (>= 1.5 wanted), both from wall-clock rates, plus ``cpu_r1_ratio`` / ``cpu_r25_speedup``: the same
 ratios from updates per CPU second of this process (less sensitive to other jobs on the cores).

@@ -137,7 +137,7 @@ class PreyHigh:
                            help="MDP approximation of §4.3.3: mean reward per low-level episode, discount 0.99^10")
     decisions_per_update: float = setting(
         10.0, gt=0, help="new decisions per gradient step (per run); 1 is the original's schedule, 10 (the default) "
-                         "does 10x fewer updates at a quarter of the CPU per epoch (docs/prey_predator.md, 'Cost')")
+                         "does 10x fewer updates and so costs much less CPU per epoch (docs/prey_predator.md, 'Cost')")
     max_updates_per_observe: int | None = setting(None, ge=1, help="cap on the gradient steps of one observe call")
     storage: str = setting("tensor", choices=("tensor", "memmap"), help="replay storage: RAM or disk")
     temperature: Temperature = setting(default_factory=Temperature, help="Boltzmann temperature schedule")

@@ -1,9 +1,9 @@
 """Expert demonstrations in ``train.py``'s replay-buffer format, for trying :mod:`irl.cli` without a
 training run:
 
-    python -m irl.experiments.generate nls --n 500 --out /tmp/nls_demos     # -> /tmp/nls_demos/transitions
-    python -m irl.experiments.generate lqr --dim 2 --n 200 --out /tmp/lqr_demos
-    python -m irl.experiments.generate ship --n 100 --out /tmp/ship_demos   # difficult preset (§5.6.3)
+    python -m irl.experiments.generate nls --n 500 --out outputs/nls_demos   # -> outputs/nls_demos/transitions
+    python -m irl.experiments.generate lqr --dim 2 --n 200 --out outputs/lqr_demos
+    python -m irl.experiments.generate ship --n 100 --out outputs/ship_demos  # difficult preset (§5.6.3)
 
 The experts are the thesis's: NLS ``u = theta' x``, ``theta ~ N([6.5178, -2.5994], 0.1 I)``; LQR
 ``u = theta * x`` (diagonal gains) with ``theta ~ N(Riccati gains of omega*, 1e-3 I)`` (``--action-std``

@@ -10,7 +10,7 @@ Metrics per method and count, over ``repetitions`` data sets:
   thesis trains the imitator with a policy-gradient learner (*orig*: GPOMDP, 400 x 100 episodes);
   here it is the best deterministic linear gain of a fixed grid (``irl.imitator``), whose feature
   expectations are estimated once by Monte Carlo and shared by every recovered reward: exact within
-  the grid, deterministic, and about 10^4 times cheaper;
+  the grid, deterministic, and far cheaper than a policy-gradient run per recovered reward;
 * ``weight_error``: ``||omega - e_c||`` against the nearest representable reward, all weight on the
   central feature (Fig. 5.8; the thesis calls it the error of the reward parameters).
 

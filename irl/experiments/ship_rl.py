@@ -23,8 +23,8 @@ of the experts on the recovered reward function").
   its own reward weights.
 
 Departures: the episode is cut at ``horizon`` control steps (default 400 in conf/irl/ship.yaml; the
-environment's is 5000): with ``gamma = 0.99`` the steps after 400 weigh ``0.99^400 = 1.8%`` of a return
-and the gate is reached in about 260 steps.
+environment's is 5000): with ``gamma = 0.99`` the steps after 400 weigh ``0.99^400 = 1.8%`` of a return,
+and the trained expert reaches the gate well within 400 steps (docs/irl_ship.md).
 """
 from __future__ import annotations
 
