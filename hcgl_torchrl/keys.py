@@ -1,4 +1,4 @@
-"""Tensordict key conventions of the control graph (DESIGN §3).
+"""Tensordict key conventions of the control graph (docs/graph.md, "Keys").
 
 A block named ``b`` writes its output to ``("hcgl", b, "out")``, raises its alarm into
 ``("next", "hcgl", b, "alarm")`` (so that at the root of the following cycle ``("hcgl", b, "alarm")``

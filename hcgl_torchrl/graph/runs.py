@@ -1,7 +1,7 @@
 """Runs onto any TorchRL environment: the one rule that maps an env's batch shape to ``[R, E]``.
 
 Every tensor of the control graph carries a leading ``[R runs, E environments]`` batch shape
-(DESIGN §2).  The environments of ``envs/`` are built that way; an environment the project did not
+(docs/graph.md, "Keys").  The environments of ``envs/`` are built that way; an environment the project did not
 write comes in with its own shape and :func:`as_runs_env` maps it by one rule:
 
 * ``[R, E]`` is used as it is (``runs``, if given, must equal ``R``): the env is returned unchanged,

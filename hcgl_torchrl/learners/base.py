@@ -1,4 +1,4 @@
-"""The learner loop shared by every policy-search learner (MushroomRL-style hooks, DESIGN §4).
+"""The learner loop shared by every policy-search learner (MushroomRL-style hooks; docs/learners.md).
 
 :class:`EpisodicLearner` owns the loop of :meth:`observe`: check the induced data, compute the
 learner's per-transition fields (:meth:`transition_fields`, e.g. the policy's score at the

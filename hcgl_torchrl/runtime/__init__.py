@@ -1,4 +1,4 @@
-"""Experiment runtime: epoch loop, episode statistics, outputs and checkpoints (DESIGN §5)."""
+"""Experiment runtime: epoch loop, episode statistics, outputs and checkpoints (docs/train.md)."""
 from .episodes import EpisodeTracker
 from .trainer import EpochResult, Trainer
 

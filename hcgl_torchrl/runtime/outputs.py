@@ -1,4 +1,4 @@
-"""Files of a run directory (DESIGN §5): metrics, summary, curves, diagram, checkpoints, transitions.
+"""Files of a run directory (docs/train.md, "Outputs"): metrics, summary, curves, diagram, checkpoints, transitions.
 
 Every file is written to a temporary name and moved into place (``os.replace``), so an interrupted
 run never leaves a half-written file and never corrupts what an earlier epoch wrote.

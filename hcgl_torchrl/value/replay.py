@@ -12,7 +12,7 @@ manifest ``hcgl_replay.json`` written last.  :meth:`RunReplayBuffer.loads` valid
 before TorchRL reads it and raises :class:`ReplayBufferFormatError` saying what is wrong and how to
 fix it: missing folder, a folder not written by this class (foreign), an interrupted save, a
 truncated or missing storage file, or a buffer saved with another layout (runs, capacity, keys).
-Pitfalls handled (see the TorchRL 0.14 notes): ``loads`` needs the sampler type used by ``dumps``
+Pitfalls of TorchRL 0.14's buffers handled here: ``loads`` needs the sampler type used by ``dumps``
 (always ours here); ``LazyMemmapStorage`` refuses a non-empty scratch folder, so memmap storages
 get a fresh temporary folder (removed with the buffer) unless one is given.
 """

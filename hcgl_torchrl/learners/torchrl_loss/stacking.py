@@ -1,5 +1,5 @@
 """Per-run parameters for a TorchRL loss: every ``nn.Linear`` of its networks becomes a
-:class:`RunLinear` holding ``R`` independent layers (DESIGN §2: runs never share parameters).
+:class:`RunLinear` holding ``R`` independent layers (runs are independent replicas: they never share parameters).
 
 A TorchRL ``LossModule`` keeps each network ``<name>`` as a stateless-style module plus its
 parameters in ``<name>_params`` (a ``TensorDictParams``, batch ``[Q]`` when the loss keeps an
