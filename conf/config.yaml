@@ -26,7 +26,8 @@ gamma: null
 observation_key: observation
 # Floating dtype of the simulation: null keeps the env's default (float64 for ship steering).
 dtype: null
-# torch intra-op threads; 1 is fastest for element-wise work on a few thousand envs on 2 cores.
+# torch intra-op threads; 1 by default: element-wise work on a few thousand envs does not gain from more,
+# and extra threads on busy cores slow it down (compare: python -m bench.envs --threads N).
 threads: 1
 # Path of an earlier run directory to continue from its last checkpoint (null: a fresh run). The run
 # continues as its config.yaml says: other overrides are refused, except threads, progress, resume_epoch.
