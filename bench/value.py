@@ -22,7 +22,7 @@ Process settings, the same for every case since they are process-wide: ``THP_MEM
 (PyTorch's allocator gives tensors >= 2 MB transparent huge pages; ``--no-thp`` leaves it unset) and
 the glibc setting :func:`hcgl_torchrl.value.memory.keep_freed_memory` that building a ``DQNLearner``
 applies (``HCGL_KEEP_FREED_MEMORY=0`` turns it off).  The plain loop is plain eager PyTorch with the
-optimiser's defaults, as before.
+optimiser's defaults.
 """
 from __future__ import annotations
 
