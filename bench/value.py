@@ -13,7 +13,7 @@ Gradient updates per second of the prey-predator high-level network (thesis §4.
   stacked network written with ``torch.func.stack_module_state`` + ``vmap(functional_call)`` vs
   the explicit batched matmuls of :class:`~hcgl_torchrl.value.StackedMLP`.
 
-Each figure is the best of ``--repeats`` interleaved rounds (the machine is shared).  Last line:
+Each figure is the best of ``--repeats`` interleaved rounds (the least disturbed by other jobs).  Last line:
 one JSON object, with the two target ratios ``r1_ratio`` (>= 0.8 wanted) and ``r25_speedup``
 (>= 1.5 wanted), both from wall-clock rates, plus ``cpu_r1_ratio`` / ``cpu_r25_speedup``: the same
 ratios from updates per CPU second of this process (less sensitive to other jobs on the cores).
@@ -22,7 +22,7 @@ Process settings, the same for every case since they are process-wide: ``THP_MEM
 (PyTorch's allocator gives tensors >= 2 MB transparent huge pages; ``--no-thp`` leaves it unset) and
 the glibc setting :func:`hcgl_torchrl.value.memory.keep_freed_memory` that building a ``DQNLearner``
 applies (``HCGL_KEEP_FREED_MEMORY=0`` turns it off).  The plain loop is plain eager PyTorch with the
-optimiser's defaults, as before.
+optimiser's defaults.
 """
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ manifest ``hcgl_replay.json`` written last.  :meth:`RunReplayBuffer.loads` valid
 before TorchRL reads it and raises :class:`ReplayBufferFormatError` saying what is wrong and how to
 fix it: missing folder, a folder not written by this class (foreign), an interrupted save, a
 truncated or missing storage file, or a buffer saved with another layout (runs, capacity, keys).
-Pitfalls handled (see the TorchRL 0.14 notes): ``loads`` needs the sampler type used by ``dumps``
+Pitfalls of TorchRL 0.14's buffers handled here: ``loads`` needs the sampler type used by ``dumps``
 (always ours here); ``LazyMemmapStorage`` refuses a non-empty scratch folder, so memmap storages
 get a fresh temporary folder (removed with the buffer) unless one is given.
 """
@@ -185,14 +185,14 @@ class RunReplayBuffer(TensorDictReplayBuffer):
 
         The learners' fast path: the sampler, then one ``index_select`` per stored field of the
         storage's TensorDict, as ``sample()`` does, without its locking, prefetch, transform and
-        ``index``-info steps (this buffer has none of them; ~0.2 ms per call) and with
-        ``index_select`` instead of the storage's advanced indexing (``td[index]``: about 6x slower
-        for ``[M, 4]`` fields; 0.24 -> 0.14 ms at ``R = 1``, 3.7 -> 1.3 ms at ``R = 25``).  Same rows,
-        same generator draws as ``sample()`` (tested)."""
+        ``index``-info steps (this buffer has none of them, and they cost time on every call) and with
+        ``index_select`` instead of the storage's advanced indexing (``td[index]``, several times
+        slower for ``[M, 4]`` fields; docs/value.md, "Performance").  Same rows, same generator draws
+        as ``sample()`` (tested)."""
         index, _ = self._sampler.sample(self._storage, self._batch_size)
         R, B = self.n_runs, self.per_run_batch
 
-        def take(v):   # ``[M, 1]`` fields as ``[M]`` (index_select's 2-D path is ~5x slower for them)
+        def take(v):   # ``[M, 1]`` fields as ``[M]`` (index_select's 2-D path is much slower for them)
             flat = v.view(v.shape[0]) if v.dim() > 1 and v[0].numel() == 1 else v
             return torch.index_select(flat, 0, index).view(R, B, *v.shape[1:])
 
