@@ -1,11 +1,11 @@
 """Figures of docs/prey_predator.md from run directories (their metrics.csv).
 
-    python docs/figures/prey_predator_plot.py DQN=/tmp/runs/pp_dqn5 DDQN=/tmp/runs/pp_ddqn5 \
-        follow=/tmp/runs/pp_follow5
+    python docs/figures/prey_predator_plot.py DQN=RUN_DIR DDQN=RUN_DIR \
+        follow=RUN_DIR
 
 A RUN_DIR may be several comma-separated directories (one run per seed): their runs are pooled.
 It writes docs/figures/prey_predator_{J,L}.png (``--prefix NAME``: NAME_{J,L}.png): the mean over runs per epoch (band: +- one std over
-runs) of every labelled run directory, and the original code's learning curve of REFERENCE §3
+runs) of every labelled run directory, and the thesis's learning curve (the original code's)
 (J at epochs 0/1/5/10/20 for DQN and DDQN, mean over 25 runs, as markers; its final J (e49) and L (e50) as
 dotted lines; the original code's epoch-50 J and L on the environment we reproduce, dash-dotted). The x axis stops at epoch 10 while the runs are shorter.
 """
@@ -25,7 +25,7 @@ ORIGINAL_EPOCHS = [0, 1, 5, 10, 20, 49]
 ORIGINAL_J = {"DQN": [-542.8, -373.2, -324.7, -316.1, -274.5, -261.7],
               "DDQN": [-542.3, -372.1, -309.0, -289.1, -263.4, -271.1]}
 ORIGINAL_FINAL_L = {"DQN": 181, "DDQN": 194}
-# The original code's stored plots (out/prey_predator/{J,L}.tex) before commit 702f23d, whose epoch 0
+# The original code's stored plots (out/prey_predator/{J,L}.tex) before the version with the thesis's figures, whose epoch 0
 # matches our environment's (J about -560): epoch-50 J and L of 25 runs (docs/prey_predator.md).
 ORIGINAL_SAME_ENV_FINAL = {"DQN": {"J": -290.8, "L": 235.7}, "DDQN": {"J": -282.7, "L": 220.1}}
 

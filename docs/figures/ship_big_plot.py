@@ -1,10 +1,10 @@
 """Figures of docs/ship_steering_big.md from run directories (their metrics.csv).
 
-    python docs/figures/ship_big_plot.py HCGL=/tmp/runs/big_hcgl Ghavamzadeh=/tmp/runs/big_gh
+    python docs/figures/ship_big_plot.py HCGL=RUN_DIR Ghavamzadeh=RUN_DIR
 
 writes docs/figures/ship_big_{J,L}.png (``--prefix NAME``: NAME_{J,L}.png): the mean over runs per epoch (band: +- one std over runs) of
 every labelled run directory (the overlay of thesis Fig. 4.4), and the original code's learning curve
-of REFERENCE §3 (J at epochs 0/1/5/10/20/49) and final L as markers, once per method: beside the first
+of the thesis (J at epochs 0/1/5/10/20/49) and final L as markers, once per method: beside the first
 label whose first word is ``HCGL`` or ``Ghavamzadeh`` (``"HCGL, E=50"=RUN_DIR`` works).
 """
 from __future__ import annotations
