@@ -8,11 +8,12 @@ schedule moves only with that run's own decisions or episodes, and only while it
 * :class:`Constant` — ``value``.
 * :class:`Linear` — ``start`` to ``end`` linearly over ``steps``, then ``end`` (TorchRL's
   ``EGreedyModule`` annealing).
-* :class:`Power` — ``scale * max(t, 1)^(-exponent)``; ``Power(1, 1/5)`` is the prey-predator
-  temperature ``tau(t) = t^(-1/5)`` (thesis §4.3.3).
+* :class:`Power` — ``scale * max(t, 1)^(-exponent)``; ``Power(scale=1, exponent=1/5)`` is the
+  prey-predator temperature ``tau(t) = t^(-1/5)`` (thesis §4.3.3).
 * :class:`StepDecay` — ``value`` for the first ``delay`` counts, then divided by ``factor`` every
   ``every`` counts: the Ghavamzadeh baseline's epsilon (0.1 for 4 epochs of 800 episodes, then
-  divided by 1.01 every 50 episodes) is ``StepDecay(0.1, 1.01, every=50, delay=3200, unit="episodes")``.
+  divided by 1.01 every 50 episodes) is
+  ``StepDecay(value=0.1, factor=1.01, every=50, delay=3200, unit="episodes")``.
 """
 from __future__ import annotations
 
