@@ -6,13 +6,16 @@ Reads ``observation`` ``[*B, d]`` and writes ``action_value`` ``[*B, A]``, the g
 without the ``TensorDictSequential(TensorDictModule(net), QValueModule)`` dispatch, a fixed cost on
 every ``DQNLoss`` call that is a visible part of a prey-predator update (``python -m bench.value``;
 docs/value.md, "Performance").  ``DQNLoss`` uses it as its value network; the block policy's TorchRL form
-(:meth:`QPolicy.td_module`) keeps the genuine ``QValueActor``.
+(:meth:`QPolicy.td_module`) keeps the genuine ``QValueActor``.  The greedy action and its value come
+from ``QValueModule``'s own helpers (private; a public ``QValueModule`` on untested versions:
+:func:`hcgl_torchrl._compat.greedy_categorical`).
 """
 from __future__ import annotations
 
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
-from torchrl.modules import QValueModule
+
+from .. import _compat as compat
 
 __all__ = ["StackedQValueActor"]
 
@@ -27,7 +30,7 @@ class StackedQValueActor(TensorDictModuleBase):
 
     def forward(self, tensordict):
         q = self.qnet(tensordict.get(self.in_keys[0]))
-        a = QValueModule._categorical(q)
-        for key, v in zip(self.out_keys, (q, a, QValueModule._categorical_action_value(q, a))):
+        a, chosen = compat.greedy_categorical(q)
+        for key, v in zip(self.out_keys, (q, a, chosen)):
             tensordict.set(key, v)
         return tensordict

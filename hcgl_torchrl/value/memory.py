@@ -11,7 +11,9 @@ the blocks the previous one freed instead of faulting them in again (with and wi
 cost: the process keeps its peak heap.
 
 It is process-wide (every allocation of the process, the plain-PyTorch loop of ``bench.value``
-included), idempotent, and a no-op off glibc or with ``HCGL_KEEP_FREED_MEMORY=0``.
+included), idempotent, and a no-op off glibc, with ``HCGL_KEEP_FREED_MEMORY=0``, or with
+``HCGL_COMPAT=stock`` (the switch that turns every non-stock path off: :mod:`hcgl_torchrl._compat`).
+``mallopt`` is a stable glibc interface, so the installed torch / TorchRL versions do not gate it.
 :class:`~hcgl_torchrl.value.DQNLearner` calls it when built.
 """
 from __future__ import annotations
@@ -19,6 +21,8 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+
+from .. import _compat as compat
 
 __all__ = ["keep_freed_memory"]
 
@@ -32,7 +36,7 @@ def keep_freed_memory() -> bool:
     if _done is not None:
         return _done
     _done = False
-    if os.environ.get("HCGL_KEEP_FREED_MEMORY", "1") == "0":
+    if os.environ.get("HCGL_KEEP_FREED_MEMORY", "1") == "0" or compat.mode() == "stock":
         return _done
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")

@@ -13,7 +13,9 @@
   the backward's hidden-layer gradients reuse scratch buffers instead of fresh ``[R, N, H]``
   tensors, and bias + ReLU is one fused in-place kernel: at ``R = 25`` the autograd graph of
   ``baddbmm``/``relu`` allocates and sweeps ``[25, 500, 300]`` tensors (15 MB each, out of L2) many
-  times per update (the comparison: docs/value.md, "Performance").  Gradients equal autograd's (tested
+  times per update (the comparison: docs/value.md, "Performance").  The fused ATen kernels are
+  private names, used through :mod:`hcgl_torchrl._compat` (plain in-place ops on untested
+  versions or with ``HCGL_COMPAT=stock``).  Gradients equal autograd's (tested
   against ``nn.Sequential``).  Not supported through it: ``torch.func`` transforms and double
   backward; the scratch buffers assume one forward/backward at a time per module (no threads).
 * :class:`LinearQ` — ``Q(x, .) = phi(x)^T W_r`` with ``W`` ``[R, F, A]`` (zeros at start), for
@@ -29,6 +31,8 @@ from typing import Callable, Sequence
 
 import torch
 from torch import nn
+
+from .. import _compat as compat
 
 __all__ = ["StackedMLP", "LinearQ"]
 
@@ -47,9 +51,6 @@ def _out_shape(x: torch.Tensor, n: int) -> tuple:
     return (*x.shape[:-1], n)
 
 
-_add_relu_ = torch.ops.aten._add_relu_.Tensor            # h <- max(h + b, 0), one pass
-_relu_grad_ = torch.ops.aten.threshold_backward.grad_input
-_tanh_grad_ = torch.ops.aten.tanh_backward.grad_input
 
 
 class _Scratch:
@@ -100,7 +101,7 @@ def _layers(x, weights, biases, activation, scratch, save: bool):
             torch.bmm(x1, torch.cat([weights[0], biases[0]], 1), out=out)
             out.relu_() if activation == "relu" else out.tanh_()
         elif activation == "relu":
-            _add_relu_(torch.bmm(h, weights[k], out=out), biases[k])
+            compat.add_relu_(torch.bmm(h, weights[k], out=out), biases[k])
         else:
             torch.bmm(h, weights[k], out=out).add_(biases[k]).tanh_()
         hs.append(out)
@@ -150,9 +151,9 @@ class _StackedMLPFunction(torch.autograd.Function):
                 gin = ctx.scratch.get(k % 2, h_in.shape, g.dtype)
                 torch.bmm(g, weights[k].transpose(1, 2), out=gin)
                 if ctx.activation == "relu":
-                    _relu_grad_(gin, h_in, 0, grad_input=gin)
+                    compat.relu_grad_(gin, h_in)
                 else:
-                    _tanh_grad_(gin, h_in, grad_input=gin)
+                    compat.tanh_grad_(gin, h_in)
                 g = gin
             elif ctx.needs_input_grad[0]:
                 gx = torch.bmm(g, weights[0].transpose(1, 2))

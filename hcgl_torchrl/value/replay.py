@@ -12,7 +12,9 @@ manifest ``hcgl_replay.json`` written last.  :meth:`RunReplayBuffer.loads` valid
 before TorchRL reads it and raises :class:`ReplayBufferFormatError` saying what is wrong and how to
 fix it: missing folder, a folder not written by this class (foreign), an interrupted save, a
 truncated or missing storage file, or a buffer saved with another layout (runs, capacity, keys).
-Pitfalls of TorchRL 0.14's buffers handled here: ``loads`` needs the sampler type used by ``dumps``
+The storage bookkeeping of the writer and the fast row gather of :meth:`RunReplayBuffer.sample_runs`
+use private TorchRL names through :mod:`hcgl_torchrl._compat` (stock public calls on untested
+versions or with ``HCGL_COMPAT=stock``).  Pitfalls of TorchRL 0.14's buffers handled here: ``loads`` needs the sampler type used by ``dumps``
 (always ours here); ``LazyMemmapStorage`` refuses a non-empty scratch folder, so memmap storages
 get a fresh temporary folder (removed with the buffer) unless one is given.
 """
@@ -27,6 +29,8 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
+
+from .. import _compat as compat
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.writers import Writer
@@ -76,9 +80,7 @@ class RunPartitionedWriter(Writer):
         if keep.any():
             # the storage's length is the high-water mark of written rows (it serves reads only);
             # the per-run fill is ``counts``
-            self._storage.set(slot_s[keep], data[order[keep]], set_cursor=False)
-            self._storage._set_last_cursor(slot_s[keep])
-            self._storage._len = max(self._storage._len, int(slot_s[keep].max()) + 1)
+            compat.storage_write(self._storage, slot_s[keep], data[order[keep]])
         self._cursor += per_run
         return slot
 
@@ -183,26 +185,23 @@ class RunReplayBuffer(TensorDictReplayBuffer):
     def sample_runs(self) -> TensorDictBase:
         """``[R, batch_size]`` transitions, row ``r`` from run ``r`` only.
 
-        The learners' fast path: the sampler, then one ``index_select`` per stored field of the
-        storage's TensorDict, as ``sample()`` does, without its locking, prefetch, transform and
-        ``index``-info steps (this buffer has none of them, and they cost time on every call) and with
-        ``index_select`` instead of the storage's advanced indexing (``td[index]``, several times
-        slower for ``[M, 4]`` fields; docs/value.md, "Performance").  Same rows, same generator draws
-        as ``sample()`` (tested)."""
+        The learners' fast path: the sampler, then the rows (:func:`hcgl_torchrl._compat.storage_take`:
+        one ``index_select`` per stored field of the storage's TensorDict, or the public ``get`` on
+        the stock path), as ``sample()`` does, without its locking, prefetch, transform and
+        ``index``-info steps (this buffer has none of them, and they cost time on every call);
+        ``index_select`` beats the storage's advanced indexing (``td[index]``, several times slower
+        for ``[M, 4]`` fields; docs/value.md, "Performance").  Same rows, same generator draws as
+        ``sample()`` (tested)."""
         index, _ = self._sampler.sample(self._storage, self._batch_size)
-        R, B = self.n_runs, self.per_run_batch
-
-        def take(v):   # ``[M, 1]`` fields as ``[M]`` (index_select's 2-D path is much slower for them)
-            flat = v.view(v.shape[0]) if v.dim() > 1 and v[0].numel() == 1 else v
-            return torch.index_select(flat, 0, index).view(R, B, *v.shape[1:])
-
-        return self._storage._storage.apply(take, batch_size=[R, B])
+        return compat.storage_take(self._storage, index, (self.n_runs, self.per_run_batch))
 
     # ------------------------------------------------------------------ save / load
     def _layout(self) -> dict:
-        st = self._storage._storage
+        """Format, sizes and every stored key's full shape and dtype (public ``get`` of one row)."""
+        st, rows = self.storage.get(slice(0, 1)), self.storage.max_size
         return {"format": FORMAT, "n_runs": self.n_runs, "capacity": self.capacity,
-                "keys": {".".join(k) if isinstance(k, tuple) else k: {"shape": list(v.shape), "dtype": str(v.dtype)}
+                "keys": {".".join(k) if isinstance(k, tuple) else k:
+                         {"shape": [rows, *v.shape[1:]], "dtype": str(v.dtype)}
                          for k, v in st.items(include_nested=True, leaves_only=True)}}
 
     def dumps(self, path):
