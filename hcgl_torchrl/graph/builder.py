@@ -29,11 +29,12 @@ import torch
 from .. import keys as K
 from ..blocks.base import Block
 from ..blocks.control import ControlBlock
-from ..blocks.function import ConstantBlock, FunctionBlock
+from ..blocks.function import ConstantBlock
 from ..blocks.selector import SelectorBlock, SelectorTail, active_key, chain_in_key, enter_key
 from .errors import (CycleError, DuplicateBlockError, EdgeError, NoActionDriverError, ShapeMismatchError,
                      UnconnectedInputError, UnknownBlockError, cycle_message)
-from .observation import EnvKey, check_env_key_edges, env_layout
+from .isolation import wired_copies
+from .observation import EnvKey, check_env_key_edges, env_layout, non_vector_out_dim
 
 __all__ = ["ControlGraph", "Edge", "STATE", "ACTION", "REWARD"]
 
@@ -109,21 +110,27 @@ class ControlGraph:
         nested tuple key, or a list of keys whose entries are concatenated in list order, trailing
         dims flattened (:mod:`~hcgl_torchrl.graph.observation`); ``EnvKey(key)`` sources read an
         entry with its own trailing shape.
+
+        The blocks given to :meth:`add` are not modified: the result holds wired shallow copies
+        (``result.block(name)``) that share the policy, learner, ``fn`` and parameters with them, so
+        one block may sit in several graphs, and one graph may be compiled again for another env.
         """
         from .compiled import CompiledGraph
 
-        check_env_key_edges(self.edges)
-        lay = env_layout(env, runs, observation_key, self.edges, state_dim, action_dim, dtype)
-        self._check_runs(lay.runs)
-        self._as_state_view()._check_endpoints()
-        chain_of = self._check_selectors()
-        inputs, rewards, alarms = self._collect_edges(chain_of)
-        self._check_connected(inputs, rewards)
-        order = self._topological_order(*_env_keys_as_state(inputs, rewards), chain_of)
-        dims = self._infer_shapes(order, inputs, rewards, lay.state_dim, lay.action_dim, lay.dtype, lay.env_shapes)
-        modules = self._wire(order, inputs, rewards, alarms, chain_of, lay.state_key)
-        drivers = [e.src for e in self.edges if e.kind == "data" and e.dst == ACTION]
-        return CompiledGraph(modules, graph=self, order=[n for n in order], dims=dims, drivers=drivers,
+        g = copy.copy(self)      # wire per-compile copies: the blocks given stay untouched (graph/isolation.py)
+        g.blocks, g.edges = wired_copies(self.blocks), list(self.edges)
+        check_env_key_edges(g.edges)
+        lay = env_layout(env, runs, observation_key, g.edges, state_dim, action_dim, dtype)
+        g._check_runs(lay.runs)
+        g._as_state_view()._check_endpoints()
+        chain_of = g._check_selectors()
+        inputs, rewards, alarms = g._collect_edges(chain_of)
+        g._check_connected(inputs, rewards)
+        order = g._topological_order(*_env_keys_as_state(inputs, rewards), chain_of)
+        dims = g._infer_shapes(order, inputs, rewards, lay.state_dim, lay.action_dim, lay.dtype, lay.env_shapes)
+        modules = g._wire(order, inputs, rewards, alarms, chain_of, lay.state_key)
+        drivers = [e.src for e in g.edges if e.kind == "data" and e.dst == ACTION]
+        return CompiledGraph(modules, graph=g, order=[n for n in order], dims=dims, drivers=drivers,
                              dtype=lay.dtype, state_dim=lay.state_dim, action_dim=lay.action_dim,
                              observation_key=observation_key, state_key=lay.state_key,
                              state_interface=lay.state_interface, runs=lay.runs, env_batch=lay.env_batch)
@@ -313,7 +320,7 @@ class ControlGraph:
             b = self.blocks[n]
             in_dims = [dim_of(s, n) for s in inputs[n]]
             if any(isinstance(d, tuple) for d in in_dims):
-                dims[n] = _non_vector_out_dim(n, b, inputs[n], in_dims, dtype)
+                dims[n] = non_vector_out_dim(n, b, inputs[n], in_dims, dtype)
                 continue
             if n in rewards and dim_of(rewards[n], n) != 1:
                 raise ShapeMismatchError(f"reward edge {rewards[n]!r} -> {n!r}: a reward must have size 1, "
@@ -386,31 +393,3 @@ class ControlGraph:
             modules.append((n, b))
         return modules
 
-
-def _non_vector_out_dim(n, b, srcs, in_dims, dtype) -> int:
-    """Output size of a ``FunctionBlock`` fed a non-vector entry (e.g. ``[C, H, W]`` pixels), from a
-    dry run on zeros with the ``[1, 1]`` leading dims of an ``[R, E]`` batch, as the block is called."""
-    shown = ", ".join(f"{s!r} {list(d) if isinstance(d, tuple) else [d]}" for s, d in zip(srcs, in_dims))
-    if not isinstance(b, FunctionBlock):
-        raise ShapeMismatchError(f"block {n!r} ({type(b).__name__}) takes vectors, but its inputs have trailing "
-                                 f"shapes {shown}; put a FunctionBlock in between that outputs a vector (e.g. "
-                                 f"torchrl.modules.ConvNet for [C, H, W] images)")
-    if len(srcs) > 1 and not b.split_inputs:
-        raise ShapeMismatchError(f"block {n!r}: inputs {shown} cannot be concatenated (one is not a vector); "
-                                 f"pass FunctionBlock(fn, split_inputs=True) to receive one tensor per edge")
-    if b.out_dim is None:
-        xs = [torch.zeros(1, 1, *(d if isinstance(d, tuple) else (d,)), dtype=dtype) for d in in_dims]
-        try:
-            with torch.no_grad():
-                y = b.fn(*xs)
-        except Exception as err:  # noqa: BLE001 - report which block failed and why
-            raise ShapeMismatchError(f"block {n!r} failed on zeros of shape {[list(x.shape) for x in xs]} (inputs "
-                                     f"{shown} with the [R, E] leading dims blocks are called with) ({err}); a "
-                                     f"torch.nn conv layer takes one batch dim: use torchrl.modules.ConvNet (any "
-                                     f"leading dims) or flatten them in fn") from err
-        if y.ndim != 3 or tuple(y.shape[:2]) != (1, 1):
-            raise ShapeMismatchError(f"block {n!r} outputs shape {list(y.shape)} on inputs "
-                                     f"{[list(x.shape) for x in xs]}; a block output must be a vector [R, E, n]: flatten it in fn (e.g. "
-                                     f"torch.nn.Flatten(-3))")
-        b.out_dim = int(y.shape[-1])
-    return b.out_dim

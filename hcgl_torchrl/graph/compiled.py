@@ -5,7 +5,8 @@ Its modules are the blocks in topological order (after the
 entries) followed by the action interface, so it is the
 policy of ``env.rollout`` and of a ``torchrl.collectors.Collector`` over ``graph.wrap_env(env)``.
 ``forward`` calls the blocks directly on the same tensordict (no sub-selection): the per-module cost
-of ``TensorDictSequential``'s generic path is what dominates small graphs on CPU.
+of ``TensorDictSequential``'s generic path is what dominates small graphs on CPU.  An exception
+inside a block is re-raised as a ``RuntimeError`` naming the block (:mod:`~hcgl_torchrl.graph.isolation`).
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from torchrl.envs import TransformedEnv
 from .. import keys as K
 from ..blocks.base import Block
 from ..blocks.control import ControlBlock
+from .isolation import block_error
 from .transforms import GraphEnvTransform, make_graph_transforms, make_primer_from_specs
 
 __all__ = ["CompiledGraph", "ActionInterface"]
@@ -75,7 +77,10 @@ class CompiledGraph(TensorDictSequential):
     # ------------------------------------------------------------------ control cycle
     def forward(self, tensordict: TensorDictBase, *args, **kwargs) -> TensorDictBase:
         for m in self._blocks:
-            m.forward(tensordict)
+            try:
+                m.forward(tensordict)
+            except Exception as err:   # name the block (a try costs nothing when nothing is raised)
+                raise block_error(m, err) from err
         self.action_interface.forward(tensordict)
         return tensordict
 
@@ -97,7 +102,10 @@ class CompiledGraph(TensorDictSequential):
         td.set(K.IS_INIT_KEY, torch.zeros((*td.batch_size, 1), dtype=torch.bool, device=td.device))
         with self._terminal_mode():
             for m in self._blocks:
-                m.forward(td)
+                try:
+                    m.forward(td)
+                except Exception as err:
+                    raise block_error(m, err, " in the terminal cycle of a done step") from err
         return td
 
     # ------------------------------------------------------------------ environment side

@@ -26,7 +26,8 @@ import torch
 
 from .. import keys as K
 from ..blocks.base import Block
-from .errors import GraphError
+from ..blocks.function import FunctionBlock
+from .errors import GraphError, ShapeMismatchError
 
 __all__ = ["EnvKey", "ObservationKeyError", "StateInterface", "observation_keys", "observation_entry",
            "as_key_list"]
@@ -195,3 +196,32 @@ def env_layout(env, runs, observation_key, edges, state_dim, action_dim, dtype) 
     interface = None if single_vector else StateInterface(keys, dtype, state_dim)
     return EnvLayout(runs, env_batch, state_dim, action_dim, dtype, keys[0] if single_vector else K.STATE_KEY,
                      interface, env_shapes)
+
+
+def non_vector_out_dim(n, b, srcs, in_dims, dtype) -> int:
+    """Output size of a ``FunctionBlock`` fed a non-vector entry (e.g. ``[C, H, W]`` pixels), from a
+    dry run on zeros with the ``[1, 1]`` leading dims of an ``[R, E]`` batch, as the block is called."""
+    shown = ", ".join(f"{s!r} {list(d) if isinstance(d, tuple) else [d]}" for s, d in zip(srcs, in_dims))
+    if not isinstance(b, FunctionBlock):
+        raise ShapeMismatchError(f"block {n!r} ({type(b).__name__}) takes vectors, but its inputs have trailing "
+                                 f"shapes {shown}; put a FunctionBlock in between that outputs a vector (e.g. "
+                                 f"torchrl.modules.ConvNet for [C, H, W] images)")
+    if len(srcs) > 1 and not b.split_inputs:
+        raise ShapeMismatchError(f"block {n!r}: inputs {shown} cannot be concatenated (one is not a vector); "
+                                 f"pass FunctionBlock(fn, split_inputs=True) to receive one tensor per edge")
+    if b.out_dim is None:
+        xs = [torch.zeros(1, 1, *(d if isinstance(d, tuple) else (d,)), dtype=dtype) for d in in_dims]
+        try:
+            with torch.no_grad():
+                y = b.fn(*xs)
+        except Exception as err:  # noqa: BLE001 - report which block failed and why
+            raise ShapeMismatchError(f"block {n!r} failed on zeros of shape {[list(x.shape) for x in xs]} (inputs "
+                                     f"{shown} with the [R, E] leading dims blocks are called with) ({err}); a "
+                                     f"torch.nn conv layer takes one batch dim: use torchrl.modules.ConvNet (any "
+                                     f"leading dims) or flatten them in fn") from err
+        if y.ndim != 3 or tuple(y.shape[:2]) != (1, 1):
+            raise ShapeMismatchError(f"block {n!r} outputs shape {list(y.shape)} on inputs "
+                                     f"{[list(x.shape) for x in xs]}; a block output must be a vector [R, E, n]: flatten it in fn (e.g. "
+                                     f"torch.nn.Flatten(-3))")
+        b.out_dim = int(y.shape[-1])
+    return b.out_dim

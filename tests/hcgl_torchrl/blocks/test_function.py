@@ -80,8 +80,10 @@ def test_event_alarm_predicate_shape_error(tiny_env):
     g.add("C", ControlBlock(lambda x: x)).data(STATE, "ev").data("ev", "C").data("C", ACTION).alarm("ev", "C")
     env = tiny_env([0.0])
     pol = g.compile(env=env)
-    with pytest.raises(ValueError, match=r"FunctionBlock 'ev': its alarm predicate returned shape \[3, 3\]"):
+    with pytest.raises(RuntimeError, match=r"block 'ev' \(FunctionBlock <lambda>\) raised ValueError: FunctionBlock "
+                                           r"'ev': its alarm predicate returned shape \[3, 3\]") as info:
         pol.wrap_env(env).rollout(2, pol)
+    assert isinstance(info.value.__cause__, ValueError)
 
 
 def test_delay_closes_a_loop(tiny_env):
