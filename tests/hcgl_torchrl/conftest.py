@@ -2,12 +2,18 @@
 
 x' = x + u, reward = x' (the next state), terminated when x' >= terminate_at, truncated at the
 horizon; each environment starts at its own ``starts`` value (the "per-env seed" of the tests).
+This folder goes on ``sys.path`` for ``train_helpers`` (the tests that run ``train.py``).
 """
+import sys
+from pathlib import Path
+
 import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
+
+sys.path.insert(0, str(Path(__file__).parent))   # train_helpers
 
 
 class TinyEnv(EnvBase):

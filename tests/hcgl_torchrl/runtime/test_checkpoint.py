@@ -8,17 +8,14 @@ old format) and another experiment's checkpoint are refused with one line; overr
 ``resume=`` that would change the run are refused.  Reading never modifies a checkpoint."""
 import re
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))
-from tests.test_train import _cli, cfg_for  # noqa: E402
-import train  # noqa: E402
-from hcgl_torchrl.runtime.outputs import CheckpointError  # noqa: E402
+from train_helpers import train_cli, cfg_for
+import train  # the repository root's train.py (train_helpers puts the root on sys.path)
+from hcgl_torchrl.runtime.outputs import CheckpointError
 
 ARGS = ["+exp=smoke", "trainer.epochs=2", "trainer.train_episodes=3", "trainer.eval_episodes=3", "progress=false"]
 
@@ -105,7 +102,7 @@ def test_overrides_with_resume_are_refused_unless_they_only_say_how_to_run(finis
 
 def test_cli_refuses_an_override_with_resume(finished, tmp_path):
     d = _copy(finished[0], tmp_path / "run")
-    p = _cli([f"resume={d}", "trainer.eval_episodes=7", f"hydra.run.dir={tmp_path / 'log'}"], tmp_path)
+    p = train_cli([f"resume={d}", "trainer.eval_episodes=7", f"hydra.run.dir={tmp_path / 'log'}"], tmp_path)
     out = p.communicate(timeout=300)[0]
     assert p.returncode != 0 and "the override `trainer.eval_episodes=7` would change it" in out, out
 

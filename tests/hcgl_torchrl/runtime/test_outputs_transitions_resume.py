@@ -8,18 +8,14 @@ re-running anything.  The kill lands at the rename through the test-only hook
 import json
 import os
 import signal
-import sys
 import time
 from pathlib import Path
 
 import pytest
-import torch
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))
-from tests.test_train import _cli, cfg_for  # noqa: E402
-import train  # noqa: E402
-from hcgl_torchrl.runtime.outputs import SLEEP_BEFORE_RENAME, RunDir, load_transitions  # noqa: E402
+from train_helpers import train_cli, cfg_for
+import train  # the repository root's train.py (train_helpers puts the root on sys.path)
+from hcgl_torchrl.runtime.outputs import SLEEP_BEFORE_RENAME, RunDir, load_transitions
 
 ARGS = ["+exp=smoke", "trainer.epochs=1", "progress=false"]
 
@@ -36,7 +32,7 @@ def test_kill_during_transitions_save_is_completed_on_resume(tmp_path):
     part = tmp_path / "part"
     os.environ[SLEEP_BEFORE_RENAME] = "120"
     try:
-        p = _cli([*ARGS, f"hydra.run.dir={part}"], tmp_path)
+        p = train_cli([*ARGS, f"hydra.run.dir={part}"], tmp_path)
     finally:
         del os.environ[SLEEP_BEFORE_RENAME]
     done = part / ".transitions.tmp" / "checksums.json"   # the last file written before the rename

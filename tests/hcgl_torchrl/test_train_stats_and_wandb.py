@@ -2,17 +2,13 @@
 W&B logger records the resolved config as hyperparameters and a resumed run continues the same
 W&B run (its id kept in ``<run dir>/wandb_id.txt``).  W&B runs offline: no network."""
 import math
-import sys
 import time
-from pathlib import Path
 
 import torch
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))
-from tests.test_train import cfg_for  # noqa: E402
-import train  # noqa: E402
-from hcgl_torchrl.train import WANDB_ID, learner_scalars  # noqa: E402
+from train_helpers import cfg_for
+import train  # the repository root's train.py (train_helpers puts the root on sys.path)
+from hcgl_torchrl.train import WANDB_ID, learner_scalars
 
 
 def test_learner_scalars_skip_runs_without_an_update():

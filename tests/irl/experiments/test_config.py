@@ -11,7 +11,7 @@ import pytest
 from irl.experiments import check_irl_config
 from irl_helpers import compose, run_train
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 IRL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("irl_*.yaml"))
 TINY = {"irl_lqr": ["irl.counts=[10,20]", "irl.repetitions=2", "irl.dims=[2]"],
         "irl_nls": ["irl.counts=[20]", "irl.repetitions=2", "irl.imitator.n=[9,9]", "irl.imitator.rollouts=2"],

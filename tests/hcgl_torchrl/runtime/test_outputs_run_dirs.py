@@ -1,17 +1,13 @@
 """Issue 24, item 2: a run directory is never shared.  Two runs launched at the same moment write
 two folders (``hydra.run.dir`` holds the timestamp, the seed and the process id), and a fresh run
 into a folder that already holds a run is refused before anything is written."""
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))
-from tests.test_train import _cli, cfg_for  # noqa: E402
-import train  # noqa: E402
+from train_helpers import train_cli, cfg_for
+import train  # the repository root's train.py (train_helpers puts the root on sys.path)
 
 FAST = ["+exp=smoke", "trainer.epochs=0", "trainer.save_transitions=false", "progress=false"]
 
@@ -22,7 +18,7 @@ def _snapshot(folder: Path) -> dict:
 
 @pytest.mark.slow
 def test_two_runs_started_together_get_two_folders(tmp_path):
-    procs = [_cli([*FAST, f"seed={s}"], tmp_path) for s in (0, 1)]   # both started before either runs
+    procs = [train_cli([*FAST, f"seed={s}"], tmp_path) for s in (0, 1)]   # both started before either runs
     outs = [p.communicate(timeout=300)[0] for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
     dirs = sorted((tmp_path / "outputs" / "smoke").iterdir())
@@ -50,7 +46,7 @@ def test_refusal_from_the_command_line(tmp_path):
     run_dir = tmp_path / "run"
     train.run(cfg_for([*FAST, "seed=0"]), run_dir)
     before = _snapshot(run_dir)
-    p = _cli([*FAST, "seed=1", f"hydra.run.dir={run_dir}"], tmp_path)
+    p = train_cli([*FAST, "seed=1", f"hydra.run.dir={run_dir}"], tmp_path)
     out = p.communicate(timeout=300)[0]
     assert p.returncode == 2 and out.count("\n") == 1, out   # one line, no traceback
     assert f"hcgl_torchrl: config error: run directory {run_dir} already holds a run" in out and f"resume={run_dir}" in out

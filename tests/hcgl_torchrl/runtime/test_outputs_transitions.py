@@ -12,7 +12,7 @@ from hcgl_torchrl.runtime.outputs import CHECKSUMS, RunDir, UncheckedBufferWarni
 from irl.data import Demonstrations
 from irl.errors import DemonstrationError
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 R, E, T = 1, 4, 10   # 40 rows: observation [40, 2] float64 = 640 bytes, action [40, 1] float64 = 320 bytes
 
 

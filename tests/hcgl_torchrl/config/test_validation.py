@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 
 from hcgl_torchrl.config import ConfigError, validate
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 PREFIX = "hcgl_torchrl: config error: "
 
 

@@ -2,31 +2,18 @@
 bad input gives one-line errors."""
 import csv
 import json
-import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from train_helpers import ROOT, cfg_for, train_cli
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-import train  # noqa: E402
+import train  # the repository root's train.py (train_helpers puts the root on sys.path)
 
-CONF = str(ROOT / "conf")
 EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
-HRL_EXPS = [e for e in EXPS if not e.startswith("irl_")]  # irl_* run offline IRL (tests/irl/test_configs.py)
+HRL_EXPS = [e for e in EXPS if not e.startswith("irl_")]  # irl_* run offline IRL (tests/irl/experiments/test_config.py)
 TINY = ["runs=2", "envs_per_run=2", "trainer.epochs=1", "trainer.train_episodes=2", "trainer.eval_episodes=2",
         "progress=false"]
-
-
-def cfg_for(overrides):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(config_name="config", overrides=overrides)
 
 
 @pytest.mark.parametrize("exp", HRL_EXPS)
@@ -77,19 +64,13 @@ def test_resume_without_checkpoint(tmp_path):
         train.run(cfg_for(["+exp=smoke", f"resume={tmp_path}"]), tmp_path / "new")
 
 
-def _cli(args, cwd, **kw):
-    env = dict(os.environ, PYTHONPATH=str(ROOT), HYDRA_FULL_ERROR="0")
-    return subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
-
-
 @pytest.mark.parametrize("args,needle", [
     (["+exp=no_such_exp"], "Could not find 'exp/no_such_exp'"),
     (["+exp=smoke", "agent=no_such_agent"], "Could not find 'agent/no_such_agent'"),
     (["+exp=ship_steering_small_flat", "learner=gpomdpp"], "Could not find 'learner/gpomdpp'"),
 ])
 def test_unknown_names_are_reported(args, needle, tmp_path):
-    out = _cli(args, tmp_path).communicate(timeout=120)[0]
+    out = train_cli(args, tmp_path).communicate(timeout=120)[0]
     assert needle in out and "Available options" in out
 
 
@@ -97,10 +78,10 @@ def test_unknown_names_are_reported(args, needle, tmp_path):
 def test_killed_run_resumes_to_the_same_result(tmp_path):
     args = ["+exp=smoke", "trainer.epochs=6", "trainer.train_episodes=3", "trainer.eval_episodes=3", "progress=false"]
     full = tmp_path / "full"
-    p = _cli([*args, f"hydra.run.dir={full}"], tmp_path)
+    p = train_cli([*args, f"hydra.run.dir={full}"], tmp_path)
     p.communicate(timeout=300)
     part = tmp_path / "part"
-    p = _cli([*args, f"hydra.run.dir={part}"], tmp_path)
+    p = train_cli([*args, f"hydra.run.dir={part}"], tmp_path)
     ck = part / "checkpoints" / "epoch_0002.pt"
     t0 = time.time()
     while not ck.exists() and p.poll() is None and time.time() - t0 < 300:
@@ -110,7 +91,7 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
     from hcgl_torchrl.runtime.outputs import RunDir
     killed = RunDir.load_checkpoint(part)
     assert killed["epoch"] < 6, "run ended before the kill"
-    p = _cli([f"resume={part}", f"hydra.run.dir={tmp_path / 'resume_log'}"], tmp_path)
+    p = train_cli([f"resume={part}", f"hydra.run.dir={tmp_path / 'resume_log'}"], tmp_path)
     out = p.communicate(timeout=300)[0]
     assert p.returncode == 0, out
     assert (full / "metrics.csv").read_text() == (part / "metrics.csv").read_text()
@@ -123,7 +104,7 @@ def test_killed_run_resumes_to_the_same_result(tmp_path):
 @pytest.mark.parametrize("launcher", [[], ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]])
 def test_multirun_sequential_and_joblib(launcher, tmp_path):
     """-m over two seeds: one run directory each; the same seed gives the same result in any launcher."""
-    p = _cli(["-m", "+exp=smoke", "seed=0,1", "progress=false", *launcher, f"hydra.sweep.dir={tmp_path}"], tmp_path)
+    p = train_cli(["-m", "+exp=smoke", "seed=0,1", "progress=false", *launcher, f"hydra.sweep.dir={tmp_path}"], tmp_path)
     out = p.communicate(timeout=300)[0]
     assert p.returncode == 0, out
     finals = [json.loads((tmp_path / str(i) / "summary.json").read_text())["final"]["J_mean"] for i in (0, 1)]
