@@ -6,6 +6,10 @@ trajectory closed-form MLE and the Gaussian fit) and phase 2 (feature returns, t
 the optimal baseline, the simplex QP in cvxpy), best of ``--repeats``.  The first cvxpy solve of a
 shape compiles the problem (reported separately as ``first_call_s``); a sweep pays it once.  Also
 times the MAP variant and the Hessian-SDP solve.  Last line: one JSON object.
+
+Each dimension's row also says whether SOME-IRL (MLE + QP) met its target, ``within_target``: under
+``TARGET_S`` seconds with ``||omega - omega*|| < TARGET_ERROR``; ``--check`` makes the exit status 1
+when a row misses it (a regression check to run by hand, not a test: wall time depends on the machine).
 """
 from __future__ import annotations
 
@@ -26,6 +30,7 @@ from irl.phase1 import NormalWishartPrior, fit_gaussian, map_params, mle_params
 from irl.phase2 import solve_some_irl, some_irl_terms
 
 OMEGA = {2: [0.3, 0.7], 3: [0.2, 0.7, 0.1]}
+TARGET_S, TARGET_ERROR = 1.0, 0.01
 
 
 def demonstrations(dim: int, n: int, seed: int = 0):
@@ -57,6 +62,8 @@ def main(argv=None) -> dict:
     p.add_argument("--n", type=int, default=1000)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--check", action="store_true", help=f"exit status 1 unless SOME-IRL (MLE + QP) takes under "
+                                                       f"{TARGET_S} s with ||omega - omega*|| < {TARGET_ERROR}")
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
     out = {"n_trajectories": a.n, "threads": a.threads}
@@ -71,11 +78,15 @@ def main(argv=None) -> dict:
                "map_qp_s": round(best_of(lambda: pipeline(demos, dim, "map"), a.repeats), 4),
                "mle_hessian_sdp_s": round(best_of(lambda: pipeline(demos, dim, "mle", "hessian"), a.repeats), 4),
                "error": round(err, 5)}
+        row["within_target"] = row["mle_qp_s"] < TARGET_S and err < TARGET_ERROR
         out[f"{dim}d"] = row
         print(f"{dim}-D LQR, {a.n} trajectories: SOME-IRL (MLE + QP) {row['mle_qp_s'] * 1e3:.1f} ms "
               f"(first call {row['first_call_s'] * 1e3:.0f} ms), MAP + QP {row['map_qp_s'] * 1e3:.1f} ms, "
               f"MLE + Hessian SDP {row['mle_hessian_sdp_s'] * 1e3:.1f} ms; ||omega - omega*|| = {err:.4f}")
     print(json.dumps(out))
+    if a.check and not all(out[f"{dim}d"]["within_target"] for dim in (2, 3)):
+        raise SystemExit(f"bench.irl: SOME-IRL missed its target (under {TARGET_S} s, error < {TARGET_ERROR}) "
+                         f"in {[d for d in ('2d', '3d') if not out[d]['within_target']]}")
     return out
 
 
