@@ -160,7 +160,7 @@ class RunDir:
         shutil.rmtree(tmp, ignore_errors=True)
         rb.dumps(tmp)
         _atomic_write_text(tmp / CHECKSUMS, json.dumps(buffer_checksums(tmp), indent=1) + "\n")
-        if os.environ.get(SLEEP_BEFORE_RENAME):   # test-only hook (tests/hcgl_torchrl/runtime/test_outputs_transitions_resume.py): a kill lands here
+        if os.environ.get(SLEEP_BEFORE_RENAME):   # test-only hook: a kill lands here (tests: runtime/)
             import time
 
             time.sleep(float(os.environ[SLEEP_BEFORE_RENAME]))
