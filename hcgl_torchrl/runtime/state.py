@@ -61,12 +61,18 @@ def _skipped(o) -> bool:
 def _attrs(o) -> dict | None:
     """The attributes that make ``o``'s state: its ``__getstate__`` where its class defines one that
     returns a dict (a class's own say on what is state), else its ``__dict__``."""
+    return _attrs_and_source(o)[0]
+
+
+def _attrs_and_source(o) -> tuple[dict | None, bool]:
+    """:func:`_attrs` and whether they come from ``__getstate__`` (then they may be copies: loading
+    assigns every value instead of writing into them)."""
     getstate = getattr(type(o), "__getstate__", None)
     if getstate not in (None, object.__getstate__, torch.nn.Module.__getstate__):
         st = o.__getstate__()
         if isinstance(st, dict):
-            return st
-    return getattr(o, "__dict__", None)
+            return st, True
+    return getattr(o, "__dict__", None), False
 
 
 def state_of(obj) -> object:
@@ -246,7 +252,8 @@ def _decode(fresh, saved: dict, tag, path, dec, loaded):
             have = "nothing" if fresh is None else f"a {_cls(fresh)}"
             raise StateMismatchError(path, f"a {saved['__object__']} in the checkpoint, {have} in the object built "
                                            f"from the config")
-        attrs = _attrs(fresh) or {}
+        attrs, copied = _attrs_and_source(fresh)
+        attrs = attrs or {}
         setstate = getattr(type(fresh), "__setstate__", None)
         if setstate is not None and setstate is not torch.nn.Module.__setstate__:
             # the class's own pickling protocol: its __getstate__ gave the saved dict, its
@@ -260,7 +267,7 @@ def _decode(fresh, saved: dict, tag, path, dec, loaded):
                 continue
             cur = attrs.get(k)
             new = dec(cur, v, f"{path}.{k}")
-            if k not in attrs or new is not cur:
+            if copied or k not in attrs or new is not cur:   # a __getstate__ copy: written into, not the object
                 if isinstance(fresh, torch.nn.Module) and k in ("_parameters", "_buffers", "_modules"):
                     raise StateMismatchError(f"{path}.{k}", "cannot be replaced")
                 try:
