@@ -4,7 +4,9 @@ rebuilt from the run's config: what a checkpoint holds instead of pickled object
 :func:`state_of` walks an object graph -- attributes of any object, dict, list and tuple items,
 nn.Modules' parameters and buffers -- and keeps what training changes: tensors, generator states
 (torch and numpy), numpy arrays and scalars, numbers, strings, TensorDicts and optimizer state dicts.
-Dict entries keyed by anything but plain data (a dtype, a device) are caches and are not kept.  Code (functions, methods, classes, modules), specs, dtypes, devices, weak references and locks are
+Dict entries keyed by anything but plain data (a dtype, a device) are caches and are not kept, nor
+is an attribute named ``_cache`` (TorchRL's env and loss caches: a loss caches detached views of its
+parameters, which a copy would freeze).  Code (functions, methods, classes, modules), specs, dtypes, devices, weak references and locks are
 not kept: they come from the config, which rebuilds every object.  An object met twice is kept once
 and referred to by its first path, so sharing (a policy held by its block and its learner) survives.
 The result holds only tensors and Python containers of primitives, so ``torch.load(...,
@@ -134,6 +136,8 @@ def state_of(obj) -> object:
             return _SKIP
         kept = {}
         for k, v in attrs.items():
+            if k == "_cache":   # EnvBase's and TorchRL losses' caches (detached views of parameters): rebuilt on use
+                continue
             e = enc(v, f"{path}.{k}")
             if e is not _SKIP:
                 kept[k] = e

@@ -107,9 +107,10 @@ def _train(args, cwd):
 
 @pytest.mark.slow
 def test_sac_run_killed_and_resumed_is_exact(tmp_path):
-    """SIGKILL during epoch 2 of the SAC-low-level agent, then resume= from epoch 0's checkpoint: the
-    same metrics.csv (J, L and every learner statistic) as the uninterrupted run: gymnasium's envs,
-    their numpy generators and the learner's owned random streams come back from the checkpoint."""
+    """SIGKILL during epoch 2 of the SAC-low-level agent, then resume=: the same metrics.csv (J, L and
+    every learner statistic) as the uninterrupted run: gymnasium's envs, their numpy generators,
+    SAC's networks, optimiser, replay buffer and owned random streams come back from the checkpoint.
+    The kill lands before or after last.pt is epoch 1's: the next test covers the latter for sure."""
     import signal
     import time
 
@@ -125,9 +126,7 @@ def test_sac_run_killed_and_resumed_is_exact(tmp_path):
     p.send_signal(signal.SIGKILL)
     p.communicate()
     assert not (part / "summary.json").exists(), "the run ended before the kill"
-    # from epoch 0's checkpoint (before SAC's first update): the kill may land before or after
-    # last.pt is epoch 1's, and a resume from after SAC's updates is not exact yet (the xfail below)
-    p = _train([f"resume={part}", "resume_epoch=0", f"hydra.run.dir={tmp_path / 'resume_log'}"], EXAMPLES)
+    p = _train([f"resume={part}", f"hydra.run.dir={tmp_path / 'resume_log'}"], EXAMPLES)
     out = p.communicate(timeout=300)[0]
     assert p.returncode == 0, out[-2000:]
     metrics = (full / "metrics.csv").read_text()
@@ -137,9 +136,9 @@ def test_sac_run_killed_and_resumed_is_exact(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known: resuming the SAC low level from a checkpoint taken after its "
-                                       "first updates is not bit-identical yet (docs/train.md)")
 def test_sac_resume_after_updates_is_exact(tmp_path):
+    """Epoch 2 re-run from epoch 1's checkpoint, taken after SAC's updates, equals the uninterrupted
+    run (TorchRL's loss caches detached views of its parameters: they are not restored as copies)."""
     args = ["+exp=pendulum_sac", "runs=2", "envs_per_run=1", "trainer.epochs=2", "trainer.train_episodes=1",
             "trainer.eval_episodes=1", "agent.initial_size=100", "progress=false"]
     full = tmp_path / "full"
