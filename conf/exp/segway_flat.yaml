@@ -7,16 +7,15 @@ defaults:
   - override /learner: rwr
 name: segway_flat_${learner.name}
 runs: 10
-# 25 envs per run on SegwayPaddedEnv (conf/env/segway.yaml): every episode lasts the horizon (a
-# fall is followed by a zero-reward absorbing state), so each run's 25 envs run synchronous waves
-# and each update of C_L (every 25 episodes) uses the 25 episodes of one distribution, the next
-# wave the updated one -- the original's one sequential env.  The cost of a control cycle barely
-# depends on R x E, so runs are cheap.
+# 25 envs per run in synchronous waves (trainer.synchronous): an env whose episode ended waits
+# for the other envs of its run, so each learner call sees one wave of 25 complete episodes of
+# one distribution, the next wave the updated one -- the original's one sequential env
+# (docs/segway.md, "Synchronous waves").
 envs_per_run: 25
 trainer:
   epochs: 25
   train_episodes: 100
   eval_episodes: 100
-  # a divisor of the 1500-step horizon and the env's wave_quantum (conf/env/segway.yaml): every wave
-  # ends at a batch end, so each learner call sees one whole wave and a phase is exactly 4 waves
+  synchronous: true
+  # waves start at batch ends; 100 divides the 1500-step horizon, so a balanced wave ends at one
   steps_per_batch: 100
