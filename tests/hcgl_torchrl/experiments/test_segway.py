@@ -221,17 +221,19 @@ def test_every_segway_choice_runs_one_tiny_epoch(overrides, exp, high, low, tmp_
     assert s["name"] == exp and s["epochs"] == 1 and (tmp_path / "graph.mmd").exists()
 
 
-def test_evaluate_first_episodes_takes_each_envs_first_episode():
-    """With fixed gains and a 60-step horizon every episode is the same: J and L equal the direct
+def test_fresh_env_evaluation_takes_each_envs_first_episode():
+    """runtime.evaluate's first-episode protocol (docs/segway.md's unbiased J and true L) on the
+    Segway agent: with fixed gains every episode is the same, so each run's J and L equal the direct
     rollout's; with gains that fall, L is the fall step of the direct rollout."""
-    from hcgl_torchrl.experiments.segway import evaluate_first_episodes
+    from hcgl_torchrl.runtime.evaluate import evaluate_state
 
     for theta, horizon in (((K_H, *K_L), 60), ((0.0, 0.5, 0.5, 0.5), 1500)):
         env = SegwayEnv([2, 3], seed=0, dtype=torch.float64, horizon=horizon)
         agent = hcgl_agent(runs=2, seed=1).compile(env=env)
         _set(agent.block("C_H").policy.distribution, theta[:1])
         _set(agent.block("C_L").policy.distribution, theta[1:])
-        J, L = evaluate_first_episodes(agent, env, per_env=2)
+        runs = evaluate_state({"agent": agent, "env": env, "epoch": 0}, fresh_envs=4)
         J_ref, L_ref = _rollout_flat(theta, T=horizon)
-        assert torch.allclose(J, torch.full((2,), J_ref, dtype=torch.float64), rtol=1e-9)
-        assert torch.equal(L, torch.full((2,), float(L_ref), dtype=torch.float64))
+        assert [r["episodes"] for r in runs] == [4, 4]
+        assert all(math.isclose(r["J"], J_ref, rel_tol=1e-9) for r in runs)
+        assert all(r["L"] == L_ref for r in runs)
