@@ -91,7 +91,7 @@ def test_function_and_constant_blocks(printed):
         ("ShapeMismatchError", ["block 'K'", "size 2", "give 1"]),
         ("ShapeMismatchError", ["block 'f'", "failed on an input of size 1"]),
         ("UnconnectedInputError", ["block 'f'", "no data input", "g.data(<source>, 'f')"]),
-        ("EdgeError", ["constant block 'sp'", "['state']"]),
+        ("EdgeError", ["block 'sp' (ConstantBlock)", "['state']"]),
         ("RuntimeError", ["block 'ev'", "[1, 1, 2]", "expected [1, 1, 1]"]),
     ])
 

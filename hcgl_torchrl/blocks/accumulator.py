@@ -30,6 +30,7 @@ MODES = ("discounted", "episode_discounted", "sum", "mean")
 
 class RewardAccumulator(Block):
     kind = "accumulator"
+    accepts_alarms = True
 
     def __init__(self, mode: str = "discounted", gamma: float = 1.0):
         if mode not in MODES:

@@ -46,6 +46,7 @@ class Block(TensorDictModuleBase):
     kind = "block"
     raises_alarm = False
     accepts_inputs = True
+    accepts_alarms = False  # True: forward reads the alarm inputs (compile refuses alarm edges otherwise)
     delays = False  # True: the output is last cycle's value, so edges out of the block add no dependency
 
     def __init__(self, in_dim: int | None = None, out_dim: int | None = None):

@@ -63,6 +63,7 @@ class ControlBlock(Block):
     """
 
     kind = "control"
+    accepts_alarms = True
 
     def __init__(self, policy: Callable, learner: Learner | None = None, horizon: int | None = None,
                  absorbing: Callable | None = None, gamma: float = 1.0, out_dim: int | None = None,

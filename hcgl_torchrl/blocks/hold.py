@@ -14,6 +14,7 @@ class HoldBlock(Block):
     it latches only at the environment's first state)."""
 
     kind = "hold"
+    accepts_alarms = True
 
     def carried(self):
         return {"out": Carried((self.out_dim,))}

@@ -29,7 +29,6 @@ import torch
 from .. import keys as K
 from ..blocks.base import Block
 from ..blocks.control import ControlBlock
-from ..blocks.function import ConstantBlock
 from ..blocks.selector import SelectorBlock, SelectorTail, active_key, chain_in_key, enter_key
 from .errors import (CycleError, DuplicateBlockError, EdgeError, NoActionDriverError, ShapeMismatchError,
                      UnconnectedInputError, UnknownBlockError, cycle_message)
@@ -174,6 +173,11 @@ class ControlGraph:
                     raise EdgeError(f"{e}: {e.src!r} raises no alarm; alarms come from a ControlBlock with a "
                                     f"horizon or an absorbing predicate (the end of its induced episode) or from a "
                                     f"FunctionBlock(fn, alarm=predicate) (an event on its inputs)")
+                dst = self.blocks.get(e.dst)
+                if dst is not None and not dst.accepts_alarms:
+                    raise EdgeError(f"{e}: {e.dst!r} ({type(dst).__name__}) does not read alarms, the edge would "
+                                    f"do nothing; alarms go into a ControlBlock (decides at once), a HoldBlock "
+                                    f"(latches its input) or a RewardAccumulator (restarts its sum)")
             if e.kind == "reward":
                 if not isinstance(self.blocks.get(e.dst), ControlBlock):
                     raise EdgeError(f"{e}: only control blocks take a reward; use a data edge into "
@@ -227,9 +231,10 @@ class ControlGraph:
 
     def _check_connected(self, inputs, rewards):
         for n, b in self.blocks.items():
-            if isinstance(b, ConstantBlock):
+            if not b.accepts_inputs:
                 if inputs[n]:
-                    raise EdgeError(f"constant block {n!r} takes no input, but has data edges from {inputs[n]}")
+                    raise EdgeError(f"block {n!r} ({type(b).__name__}) takes no input, but has data edges from "
+                                    f"{inputs[n]}")
                 continue
             if not inputs[n]:
                 raise UnconnectedInputError(
@@ -331,7 +336,10 @@ class ControlGraph:
                                              f"index and must have size 1, got {in_dims[0]}")
                 dims[f"{n}/chain_in"] = sum(in_dims[1:])
                 continue
-            if isinstance(b, ConstantBlock):
+            if not b.accepts_inputs:
+                if b.out_dim is None:
+                    raise ShapeMismatchError(f"block {n!r} ({type(b).__name__}) takes no input, so it must declare "
+                                             f"its out_dim")
                 dims[n] = b.out_dim
                 continue
             total = sum(in_dims)

@@ -40,8 +40,8 @@ def cycle_message(names: list[str], through_control_block: bool) -> str:
     edges breaks it."""
     a, b = names[0], names[1]
     fix = (f"insert a unit delay on one of its data edges, e.g. g.add('{a}_z', DelayBlock(in_dim=<size of "
-           f"{a!r}'s output>)) with g.data({a!r}, '{a}_z').data('{a}_z', {b!r}) in place of "
-           f"g.data({a!r}, {b!r}) ({b!r} then reads {a!r}'s value of the previous cycle)")
+           f"the output of {a!r}>)) with g.data({a!r}, '{a}_z').data('{a}_z', {b!r}) in place of "
+           f"g.data({a!r}, {b!r}) ({b!r} then reads the value {a!r} had in the previous cycle)")
     if through_control_block:
         fix += ("; if a control block only needs to know *when* to decide, replace the data edge with "
                 "g.alarm(...) (alarm edges are read one cycle later and carry no data)")

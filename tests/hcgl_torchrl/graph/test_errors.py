@@ -38,7 +38,7 @@ def test_cycle_fix_named_in_the_error_compiles():
         else:
             g.data("f", "g")
         return g
-    with pytest.raises(CycleError, match=r"g\.add\('f_z', DelayBlock\(in_dim=<size of 'f'\'s output>\)\) with "
+    with pytest.raises(CycleError, match=r"g\.add\('f_z', DelayBlock\(in_dim=<size of the output of 'f'>\)\) with "
                                          r"g\.data\('f', 'f_z'\)\.data\('f_z', 'g'\)"):
         loop(False).compile(state_dim=1, action_dim=1)
     # g reads last cycle's f, so it runs first; f_z stores f for the next cycle
@@ -149,3 +149,38 @@ def test_accumulator_arguments():
         RewardAccumulator("max")
     with pytest.raises(ValueError, match=r"gamma must lie in \[0, 1\]"):
         RewardAccumulator("discounted", 1.5)
+
+
+@pytest.mark.parametrize("make", [ident, lambda: DelayBlock(in_dim=1)])
+def test_alarm_into_a_block_that_reads_none_is_refused(make):
+    """Only control blocks, holds and accumulators act on alarms; an alarm edge into any other block
+    would be silently ignored, so compile refuses it and names the blocks that read alarms."""
+    g = ControlGraph()
+    g.add("C", ControlBlock(torch.nn.Linear(1, 1), horizon=3)).add("f", make())
+    g.data(STATE, "C").data("C", "f").data("f", ACTION).alarm("C", "f")
+    with pytest.raises(EdgeError, match=r"alarm edge 'C' -> 'f': 'f' \(\w+Block\) does not read alarms.*HoldBlock"):
+        g.compile(state_dim=1, action_dim=1)
+
+
+def test_a_user_source_block_needs_no_data_input():
+    """A block with ``accepts_inputs = False`` (like ConstantBlock) compiles without data edges and
+    must declare its out_dim; its output reaches the action interface."""
+    from tensordict import TensorDict
+
+    from hcgl_torchrl import keys as K
+    from hcgl_torchrl.blocks import Block
+
+    class Ramp(Block):
+        kind = "ramp"
+        accepts_inputs = False
+
+        def forward(self, td):
+            td.set(K.out_key(self.name), torch.full((*td.batch_size, 1), 2.0))
+            return td
+
+    g = ControlGraph().add("s", Ramp(out_dim=1))
+    g.data("s", ACTION)
+    out = g.compile(state_dim=1, action_dim=1)(TensorDict({"observation": torch.zeros(1, 1, 1)}, [1, 1]))
+    assert out["action"].tolist() == [[[2.0]]]
+    with pytest.raises(ShapeMismatchError, match=r"block 's' \(Ramp\) takes no input, so it must declare its out_dim"):
+        ControlGraph().add("s", Ramp()).data("s", ACTION).compile(state_dim=1, action_dim=1)
