@@ -21,19 +21,17 @@ its own single-run gradient.  Absorbing vs. truncated: see :mod:`hcgl_torchrl.va
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import torch
 from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
 
 from .actor import StackedQValueActor
-from .exploration import GreedyModule
+from .base import ValueLearner, check_target_options, positive_int
 from .memory import keep_freed_memory
 from .networks import StackedMLP
-from .policy import QPolicy
 from .replay import RunReplayBuffer
-from .schedules import counts_per_run
-from .transitions import LOCAL_TERMINAL, TARGETS, ReplayKeys, to_replay
+from .transitions import ReplayKeys, to_replay
 
 __all__ = ["DQNConfig", "DQNLearner", "make_optimizer"]
 
@@ -78,10 +76,7 @@ class DQNConfig:
     """Seeds the network initialisation (``seed``) and the replay sampling (``seed + 1``)."""
 
     def __post_init__(self):
-        if self.target not in TARGETS:
-            raise ValueError(f"DQNConfig.target must be one of {TARGETS}, got {self.target!r}")
-        if self.local_terminal not in LOCAL_TERMINAL:
-            raise ValueError(f"DQNConfig.local_terminal must be one of {LOCAL_TERMINAL}, got {self.local_terminal!r}")
+        check_target_options(self)
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"DQNConfig.optimizer must be one of {sorted(OPTIMIZERS)}, got {self.optimizer!r}")
         if not 0 < self.initial_size <= self.max_size:
@@ -94,7 +89,7 @@ def make_optimizer(name: str, params, lr: float, **kwargs) -> torch.optim.Optimi
     return OPTIMIZERS[name](params, lr=lr, **kwargs)
 
 
-class DQNLearner:
+class DQNLearner(ValueLearner):
     """DQN / Double DQN for a control block with ``n_actions`` discrete actions, ``R`` runs at once.
 
     Args:
@@ -106,20 +101,25 @@ class DQNLearner:
             schedule counters advance with the decisions / episodes this learner observes.
         qnet: a Q-network ``[R, *B, in_dim] -> [R, *B, n_actions]`` (default :class:`StackedMLP`).
 
-    ``policy`` is the block's policy (shares ``qnet``).  ``observe(data)`` logs: ``loss`` (mean over
-    runs of the batch loss of the last update call), ``td_error`` (mean squared TD error, last update),
-    ``updates`` (gradient steps so far), ``buffer_min`` (smallest per-run replay size) and
-    ``exploration`` (the mean epsilon / temperature), or only the last two during warm-up.
+    ``policy`` is the block's policy (shares ``qnet``).  ``observe(data)`` (the loop of
+    :class:`~.base.ValueLearner`) stores the transitions in the replay buffer and, once warm, runs the
+    gradient steps due; it logs ``loss`` (mean over runs of the batch loss of the last update call),
+    ``td_error`` (mean squared TD error, last update), ``updates`` (gradient steps so far),
+    ``buffer_min`` (smallest per-run replay size) and ``exploration`` (the mean epsilon /
+    temperature), or only the last two during warm-up.
     """
 
+    config_class = DQNConfig
     keys = ReplayKeys()
 
     def __init__(self, in_dim: int, n_actions: int, n_runs: int = 1, config: DQNConfig | None = None,
                  exploration=None, qnet: torch.nn.Module | None = None, **overrides):
-        self.cfg = cfg = replace(config or DQNConfig(), **overrides)
+        super().__init__(n_actions, n_runs, config, **overrides)
+        cfg = self.cfg
         keep_freed_memory()            # process-wide: no page faults on the update's large temporaries
-        self.in_dim, self.n_actions, self.n_runs = int(in_dim), int(n_actions), int(n_runs)
-        self.qnet = qnet if qnet is not None else StackedMLP(n_runs, in_dim, n_actions, cfg.hidden, seed=cfg.seed)
+        self.in_dim = positive_int(in_dim, "in_dim", type(self).__name__)
+        self.qnet = qnet if qnet is not None else StackedMLP(self.n_runs, self.in_dim, self.n_actions, cfg.hidden,
+                                                             seed=cfg.seed)
         self.actor = StackedQValueActor(self.qnet, in_key=self.keys.observation)
         self.loss_module = DQNLoss(self.actor, loss_function=cfg.loss_function, delay_value=True,
                                    double_dqn=cfg.double, action_space="categorical")
@@ -129,8 +129,7 @@ class DQNLearner:
         self.optimizer = make_optimizer(cfg.optimizer, self.loss_module.parameters(), cfg.lr, **cfg.optimizer_kwargs)
         self.buffer = RunReplayBuffer(self.n_runs, cfg.max_size, cfg.batch_size, seed=cfg.seed + 1,
                                       storage=cfg.storage)
-        self.exploration = exploration if exploration is not None else GreedyModule()
-        self.policy = QPolicy(self.qnet, self.n_actions, self.exploration, in_dim=self.in_dim)
+        self.make_policy(self.qnet, exploration, in_dim=self.in_dim)
         self.n_updates, self._pending = 0, 0.0
 
     # ------------------------------------------------------------------ learning
@@ -138,15 +137,11 @@ class DQNLearner:
     def warm(self) -> bool:
         return bool((self.buffer.counts >= self.cfg.initial_size).all())
 
-    def observe(self, data) -> dict | None:
-        """Store the block's induced transitions, advance exploration, update when warm."""
-        tr = data.transitions
-        if tr.batch_size[0] == 0:
-            return None
+    def learn(self, tr, counts) -> dict:
+        """Store the induced transitions; once warm, the gradient steps due (``decisions_per_update``)."""
         dtype = next(self.qnet.parameters()).dtype
-        self.buffer.extend(to_replay(tr, self.n_actions, self.cfg.target, self.cfg.local_terminal, dtype))
-        counts = counts_per_run(data, self.n_runs)
-        self.exploration.step(counts)
+        self.buffer.extend(to_replay(tr, self.n_actions, self.cfg.target, self.cfg.local_terminal, dtype,
+                                     where=self._where()))
         stats = {}
         if self.warm:
             self._pending += counts["decisions"].double().mean().item() / self.cfg.decisions_per_update
@@ -157,8 +152,6 @@ class DQNLearner:
             if n:
                 stats.update(self.update(n))
         stats["buffer_min"] = int(self.buffer.counts.min())
-        if hasattr(self.exploration, "value"):
-            stats["exploration"] = float(self.exploration.value().mean())
         return stats
 
     def update(self, n: int = 1) -> dict:
@@ -169,8 +162,9 @@ class DQNLearner:
             loss = self.loss_module(batch)["loss"] * R   # sum over runs of each run's mean loss
             if not torch.isfinite(loss):
                 raise FloatingPointError(
-                    f"DQN update {self.n_updates}: non-finite loss {loss.item()} (rewards or Q-values overflowed); "
-                    f"lower lr, rescale rewards or check the block's inputs for NaN — parameters were not changed")
+                    f"{self._where()} update {self.n_updates}: non-finite loss {loss.item()} (rewards or Q-values "
+                    f"overflowed); lower lr, rescale rewards or check the block's inputs for NaN — parameters "
+                    f"were not changed")
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
@@ -185,14 +179,13 @@ class DQNLearner:
     def load_buffer(self, path) -> None:
         self.buffer.loads(path)
 
-    def state_dict(self) -> dict:
+    def algorithm_state(self) -> dict:
         return {"loss_module": self.loss_module.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "target_counter": self.target_updater.counter, "exploration": self.exploration.state_dict(),
-                "n_updates": self.n_updates, "pending": self._pending}
+                "target_counter": self.target_updater.counter, "n_updates": self.n_updates,
+                "pending": self._pending}
 
-    def load_state_dict(self, state: dict) -> None:
+    def load_algorithm_state(self, state: dict) -> None:
         self.loss_module.load_state_dict(state["loss_module"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.target_updater.counter = state["target_counter"]
-        self.exploration.load_state_dict(state["exploration"])
         self.n_updates, self._pending = state["n_updates"], state["pending"]

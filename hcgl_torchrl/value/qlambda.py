@@ -19,15 +19,12 @@ from one ``observe`` to the next, so episodes may straddle batches.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import torch
 
-from .exploration import GreedyModule
+from .base import ValueLearner, check_target_options, positive_int
 from .networks import LinearQ
-from .policy import QPolicy
-from .schedules import counts_per_run
-from .transitions import LOCAL_TERMINAL, TARGETS
 
 __all__ = ["QLambdaConfig", "QLambdaLearner"]
 
@@ -48,34 +45,35 @@ class QLambdaConfig:
     """Local (induced-episode) end: ``"absorbing"`` (no bootstrap) or ``"truncation"``."""
 
     def __post_init__(self):
+        check_target_options(self)
         if self.traces not in ("accumulating", "replacing"):
             raise ValueError(f"QLambdaConfig.traces must be 'accumulating' or 'replacing', got {self.traces!r}")
-        if self.target not in TARGETS:
-            raise ValueError(f"QLambdaConfig.target must be one of {TARGETS}, got {self.target!r}")
-        if self.local_terminal not in LOCAL_TERMINAL:
-            raise ValueError(f"QLambdaConfig.local_terminal must be one of {LOCAL_TERMINAL}, got {self.local_terminal!r}")
+        if not 0.0 <= float(self.lam) <= 1.0:
+            raise ValueError(f"QLambdaConfig.lam must be in [0, 1], got {self.lam!r}")
 
 
-class QLambdaLearner:
+class QLambdaLearner(ValueLearner):
     """Watkins Q(lambda) on :class:`LinearQ` for ``n_runs x n_envs`` environments.
 
     ``features`` maps the block state to ``phi`` (e.g. :class:`hcgl_torchrl.features.Tiles`, one-hot output;
-    ``None``: the block state is ``phi``); ``policy`` shares
-    the weights.  ``observe(data)`` logs ``td_error`` (mean |delta| over the batch), ``transitions``
-    (seen so far) and ``exploration`` (mean epsilon).
+    ``None``: the block state is ``phi``); ``policy`` shares the weights.  ``observe(data)`` (the loop
+    of :class:`~.base.ValueLearner`) applies the batch's transitions in time order and logs
+    ``td_error`` (mean |delta| over the batch), ``transitions`` (seen so far) and ``exploration``
+    (mean epsilon).
     """
+
+    config_class = QLambdaConfig
 
     def __init__(self, n_features: int, n_actions: int, n_runs: int = 1, n_envs: int = 1,
                  config: QLambdaConfig | None = None, features=None, exploration=None, in_dim: int | None = None,
                  **overrides):
-        self.cfg = replace(config or QLambdaConfig(), **overrides)
-        self.n_features, self.n_actions = int(n_features), int(n_actions)
-        self.n_runs, self.n_envs = int(n_runs), int(n_envs)
+        super().__init__(n_actions, n_runs, config, **overrides)
+        self.n_features = positive_int(n_features, "n_features", type(self).__name__)
+        self.n_envs = positive_int(n_envs, "n_envs", type(self).__name__)
         self.qnet = LinearQ(self.n_runs, self.n_features, self.n_actions, features)
-        self.exploration = exploration if exploration is not None else GreedyModule()
         if in_dim is None and features is None:
             in_dim = self.n_features
-        self.policy = QPolicy(self.qnet, self.n_actions, self.exploration, in_dim=in_dim)
+        self.make_policy(self.qnet, exploration, in_dim=in_dim)
         W = self.qnet.weight
         self.traces = torch.zeros(self.n_runs, self.n_envs, self.n_features, self.n_actions, dtype=W.dtype)
         self.decay = torch.zeros(self.n_runs, self.n_envs, dtype=W.dtype)   # 0: next transition starts an episode
@@ -85,10 +83,10 @@ class QLambdaLearner:
     def _by_step(self, tr):
         """Pad the flat transitions to ``[R * E, K]`` slots in time order per environment."""
         bi = tr["batch_index"].long()
-        if int(bi[:, 1].max()) >= self.n_envs or int(bi[:, 0].max()) >= self.n_runs:
-            raise ValueError(f"QLambdaLearner: transitions from (run, env) up to ({int(bi[:, 0].max())}, "
-                             f"{int(bi[:, 1].max())}) but the learner was built for n_runs={self.n_runs}, "
-                             f"n_envs={self.n_envs}")
+        if int(bi[:, 1].min()) < 0 or int(bi[:, 1].max()) >= self.n_envs:   # runs: checked by ValueLearner
+            raise ValueError(f"{self._where()}: transitions of environments {int(bi[:, 1].min())}.."
+                             f"{int(bi[:, 1].max())} but the learner keeps traces for n_envs={self.n_envs}; "
+                             f"build it with n_envs = the graph's environments per run")
         row = bi[:, 0] * self.n_envs + bi[:, 1]
         t = tr["t"].long()
         order = torch.argsort(row * (int(t.max()) + 1) + t)
@@ -100,17 +98,13 @@ class QLambdaLearner:
         slot[row_s, rank] = order
         return slot, K
 
-    def observe(self, data) -> dict | None:
-        tr = data.transitions
-        if tr.batch_size[0] == 0:
-            return None
+    def learn(self, tr, counts) -> dict:
+        """Steps 1-4 of the module docstring for every transition of the batch, in time order."""
         cfg, W = self.cfg, self.qnet.weight.data
         R, E, A = self.n_runs, self.n_envs, self.n_actions
         slot, K = self._by_step(tr)
         M = tr.batch_size[0]
-        a_all = tr["action"].reshape(M, -1)[:, 0].round().long()
-        if int(a_all.min()) < 0 or int(a_all.max()) >= A:
-            raise ValueError(f"QLambdaLearner: action indices must lie in [0, {A}); got {int(a_all.min())}..{int(a_all.max())}")
+        a_all = self.actions(tr)
         r_all = tr["reward"].reshape(M).to(W.dtype)
         term, local = tr["terminated"].reshape(M).bool(), tr["local_terminal"].reshape(M).bool()
         absorbing = term | local if cfg.local_terminal == "absorbing" else term
@@ -147,23 +141,17 @@ class QLambdaLearner:
                                      self.decay)
             abs_err = abs_err + delta.abs().sum()
         if not bool(torch.isfinite(W).all()):
-            raise FloatingPointError("Q(lambda): weights became non-finite; lower lr (divide it by the number of "
-                                     "active features) or rescale rewards")
+            raise FloatingPointError(f"{self._where()}: Q(lambda) weights became non-finite; lower lr (divide it "
+                                     f"by the number of active features) or rescale rewards")
         self.n_transitions += M
-        self.exploration.step(counts_per_run(data, R))
-        stats = {"td_error": float(abs_err) / M, "transitions": self.n_transitions}
-        if hasattr(self.exploration, "value"):
-            stats["exploration"] = float(self.exploration.value().mean())
-        return stats
+        return {"td_error": float(abs_err) / M, "transitions": self.n_transitions}
 
-    def state_dict(self) -> dict:
+    def algorithm_state(self) -> dict:
         return {"weight": self.qnet.weight.detach().clone(), "traces": self.traces.clone(),
-                "decay": self.decay.clone(), "exploration": self.exploration.state_dict(),
-                "n_transitions": self.n_transitions}
+                "decay": self.decay.clone(), "n_transitions": self.n_transitions}
 
-    def load_state_dict(self, state: dict) -> None:
+    def load_algorithm_state(self, state: dict) -> None:
         with torch.no_grad():
             self.qnet.weight.copy_(state["weight"])
         self.traces, self.decay = state["traces"].clone(), state["decay"].clone()
-        self.exploration.load_state_dict(state["exploration"])
         self.n_transitions = state["n_transitions"]

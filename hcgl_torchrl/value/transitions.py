@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-__all__ = ["InducedKeys", "ReplayKeys", "to_replay", "TARGETS", "LOCAL_TERMINAL"]
+__all__ = ["InducedKeys", "ReplayKeys", "to_replay", "action_indices", "TARGETS", "LOCAL_TERMINAL"]
 
 TARGETS = ("smdp", "mdp")
 LOCAL_TERMINAL = ("absorbing", "truncation")
@@ -63,28 +63,37 @@ class ReplayKeys:
     run: str = "run"
 
 
+def action_indices(action: torch.Tensor, n_actions: int, where: str = "") -> torch.Tensor:
+    """A discrete block's induced actions ``[M, 1]`` (the index as a float) as int64 indices ``[M]``;
+    refuses another width or an index outside ``[0, n_actions)``, naming ``where`` (the learner)."""
+    pre = f"{where}: " if where else ""
+    M = action.shape[0]
+    a = action.reshape(M, -1)
+    if a.shape[-1] != 1:
+        raise ValueError(f"{pre}value learners need a discrete block output (one action index); got actions of "
+                         f"shape {list(action.shape)}")
+    a = a[:, 0].round().long()
+    if M and (int(a.min()) < 0 or int(a.max()) >= n_actions):
+        raise ValueError(f"{pre}action indices must lie in [0, {n_actions}); got {int(a.min())}..{int(a.max())}")
+    return a
+
+
 def to_replay(tr: TensorDictBase, n_actions: int | None, target: str = "smdp", local_terminal: str = "absorbing",
               dtype: torch.dtype | None = None, ik: InducedKeys = InducedKeys(),
-              rk: ReplayKeys = ReplayKeys()) -> TensorDictBase:
+              rk: ReplayKeys = ReplayKeys(), where: str = "") -> TensorDictBase:
     """Convert induced transitions ``[M]`` to replay rows ``[M]`` (see the module docstring); floating
     fields are cast to ``dtype`` (the network's) when given; ``n_actions=None`` keeps the action
-    vector (continuous actions, cast to ``dtype``)."""
+    vector (continuous actions, cast to ``dtype``); ``where`` (the learner) prefixes the errors."""
     if target not in TARGETS:
         raise ValueError(f"target must be one of {TARGETS}, got {target!r}")
     if local_terminal not in LOCAL_TERMINAL:
         raise ValueError(f"local_terminal must be one of {LOCAL_TERMINAL}, got {local_terminal!r}")
     M = tr.batch_size[0]
-    a = tr.get(ik.action).reshape(M, -1)
     dtype = dtype or tr.get(ik.reward).dtype
     if n_actions is None:
-        a = a.to(dtype)
-    elif a.shape[-1] != 1:
-        raise ValueError(f"value learners need a discrete block output (one action index); got actions of shape "
-                         f"{list(tr.get(ik.action).shape)}")
+        a = tr.get(ik.action).reshape(M, -1).to(dtype)
     else:
-        a = a[:, 0].round().long()
-        if M and (int(a.min()) < 0 or int(a.max()) >= n_actions):
-            raise ValueError(f"action indices must lie in [0, {n_actions}); got {int(a.min())}..{int(a.max())}")
+        a = action_indices(tr.get(ik.action), n_actions, where)
     col = lambda k: tr.get(k).reshape(M, 1)  # noqa: E731
     term, trunc, local = col(ik.terminated).bool(), col(ik.truncated).bool(), col(ik.local_terminal).bool()
     absorbing = term | local if local_terminal == "absorbing" else term
