@@ -11,6 +11,7 @@ from __future__ import annotations
 import torch
 
 from .base import EpisodicLearner
+from .baselines import optimal_baseline
 from .buffer import EpisodeBatch
 from .reps import reps_weights
 from .steps import as_step_rule
@@ -66,7 +67,8 @@ class PGPE(BlackBoxLearner):
     """Policy Gradients with Parameter-based Exploration (Sehnke et al. 2010; thesis §2.1):
 
     ``g = 1/n sum_i grad_rho log p(theta_i|rho) (J_i - b)``, with the variance-minimising baseline
-    per component ``b_k = sum_i (d_k log p_i)^2 J_i / sum_i (d_k log p_i)^2``; the step rule maps
+    per component ``b_k = sum_i (d_k log p_i)^2 J_i / sum_i (d_k log p_i)^2``
+    (:func:`~.baselines.optimal_baseline`, as REINFORCE's); the step rule maps
     ``g`` to ``Delta rho``.  The score is taken at the distribution that drew ``theta_i`` (computed
     when the episode's first transition arrives).
     """
@@ -83,10 +85,8 @@ class PGPE(BlackBoxLearner):
 
     def estimate(self, batch: EpisodeBatch) -> torch.Tensor:
         """``g [R, n_params]``."""
-        s, J = batch.first("score"), batch.returns.unsqueeze(-1)
-        den = (s * s).sum(1)
-        b = torch.where(den > 0, (s * s * J).sum(1) / den.clamp_min(torch.finfo(den.dtype).tiny),
-                        torch.zeros_like(den))
+        s, J = batch.first("score"), batch.returns.unsqueeze(-1)    # [R, n, P], [R, n, 1]
+        b = optimal_baseline(s, J)                                   # [R, P]
         return (s * (J - b.unsqueeze(1))).mean(1)
 
     def new_params(self, theta, J, batch):

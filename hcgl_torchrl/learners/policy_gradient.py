@@ -13,14 +13,11 @@ from __future__ import annotations
 import torch
 
 from .base import EpisodicLearner
+from .baselines import safe_ratio as _ratio
 from .buffer import EpisodeBatch
 from .steps import as_step_rule
 
 __all__ = ["PolicyGradient", "REINFORCE", "GPOMDP", "ENAC"]
-
-
-def _ratio(num, den):
-    return torch.where(den > 0, num / den.clamp_min(torch.finfo(den.dtype).tiny), torch.zeros_like(num))
 
 
 class PolicyGradient(EpisodicLearner):
