@@ -54,6 +54,23 @@ def test_pgpe_update_by_hand(bandit):
         assert stats["grad_norm"][r].item() == pytest.approx(float(g.norm()))
 
 
+def test_pgpe_parameter_no_episode_moved_gets_no_gradient(bandit):
+    """Every episode draws theta_0 = mu_0: its mean score is 0 in all episodes, so its baseline is
+    0 / 0, taken as 0, and its gradient component is exactly 0 (no NaN); the others as by hand."""
+    theta, J = _samples(2)
+    mu0, s0 = torch.tensor([0.1, -0.2, 0.3], dtype=torch.float64), torch.tensor([1.0, 0.5, 2.0], dtype=torch.float64)
+    theta[..., 0] = mu0[0]
+    learner = PGPE(DiagonalGaussianDistribution(mu0, s0, n_runs=R), n_episodes=N, step=0.1)
+    g = learner.estimate(learner.ingest(bandit(theta, J)))
+    for r in range(R):
+        z = theta[r] - mu0
+        score = torch.cat([z / s0 ** 2, -1 / s0 + z ** 2 / s0 ** 3], -1)       # [N, 2P], column 0 all zero
+        num, den = (score ** 2 * J[r, :, None]).sum(0), (score ** 2).sum(0)
+        b = torch.cat([torch.zeros(1, dtype=torch.float64), num[1:] / den[1:]])
+        assert float(den[0]) == 0.0 and float(g[r, 0]) == 0.0
+        torch.testing.assert_close(g[r], (score * (J[r, :, None] - b)).mean(0))
+
+
 @pytest.mark.parametrize("outliers", [False, True])
 def test_reps_respects_the_kl_bound(bandit, outliers):
     n, eps = 4000, 0.5
