@@ -184,9 +184,9 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("outputs") / "irl" / time.strftime("%Y-%m-%d_%H-%M-%S")
-    from hcgl_torchrl.runtime.outputs import RunDir
+    from hcgl_torchrl.io.files import atomic_write_text
 
-    RunDir(out).write_text("reward.json", json.dumps(report, indent=2) + "\n")
+    atomic_write_text(out / "reward.json", json.dumps(report, indent=2) + "\n")
     _print(report)
     print(f"saved {out / 'reward.json'}")
     return 0

@@ -12,7 +12,7 @@ different lengths are padded at the end), in float64.  Leading dimensions ``...`
   by ``(run, env)`` in their stored (time) order and cut into episodes at ``done``; an episode that
   does not start at ``t = 0`` or never reaches ``done`` is dropped (``n_dropped``);
 * :meth:`Demonstrations.from_buffer`: the same, from a ``transitions/`` folder
-  (:func:`hcgl_torchrl.runtime.outputs.load_transitions`), checked against its metadata and its
+  (:func:`hcgl_torchrl.io.transitions.load_transitions`), checked against its metadata and its
   checksum sidecar before it is read: a truncated or corrupted file is refused by name and the
   folder is left untouched.
 
@@ -192,11 +192,11 @@ class Demonstrations:
     def from_buffer(cls, path, keys: DemoKeys | dict | None = None) -> "Demonstrations":
         """From a ``transitions/`` replay-buffer folder written by ``train.py`` (or any ``rb.dumps``
         folder of flat transitions).  The folder is checked first
-        (:func:`hcgl_torchrl.runtime.outputs.check_buffer_folder`: file sizes against the declared
+        (:func:`hcgl_torchrl.io.transitions.check_buffer_folder`: file sizes against the declared
         shapes and dtypes, then the ``checksums.json`` digests); a failed check raises
         :class:`~irl.errors.DemonstrationError` naming the file.  Without ``checksums.json`` the
         folder loads with an ``UncheckedBufferWarning``."""
-        from hcgl_torchrl.runtime.outputs import load_transitions
+        from hcgl_torchrl.io.transitions import load_transitions
 
         try:
             rb = load_transitions(path)

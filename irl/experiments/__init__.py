@@ -6,6 +6,7 @@ failure part-way writes nothing.
 """
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -29,7 +30,7 @@ __all__ = ["run", "report", "check_irl_config"]
 
 def run(cfg, run_dir, log=print) -> dict:
     """Run the experiment of ``cfg.irl`` (a composed ``conf/config.yaml``) into ``run_dir``."""
-    from hcgl_torchrl.runtime.outputs import RunDir
+    from hcgl_torchrl.io.files import atomic_write_bytes, atomic_write_text
 
     c = OmegaConf.to_container(cfg.irl, resolve=True)
     ship = isinstance(c, dict) and c.get("experiment") == "ship"
@@ -55,15 +56,15 @@ def run(cfg, run_dir, log=print) -> dict:
     summary = {"name": cfg.get("name", f"irl_{c['experiment']}"), "experiment": c["experiment"], "seed": seed,
                "repetitions": c["repetitions"], "counts": c["counts"], "methods": c["methods"],
                "wall_s": round(wall, 2), "results": results, "settings": c}
-    out = RunDir(Path(run_dir))
-    out.write_text("config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    out = Path(run_dir)
+    atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     for name, png in figures.items():
-        out.write_bytes(name, png)
+        atomic_write_bytes(out / name, png)
     if save is not None:                      # ship: the largest data set as a replay-buffer folder
         from .ship_data import save_demonstrations
 
-        summary["results"]["demonstrations"] = str(save_demonstrations(Path(run_dir) / "transitions", *save))
-    out.write_summary(summary)
+        summary["results"]["demonstrations"] = str(save_demonstrations(out / "transitions", *save))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -67,10 +67,12 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.env == "ship":
         return _ship(a)
-    from hcgl_torchrl.runtime.outputs import RunDir
+    from pathlib import Path
+
+    from hcgl_torchrl.io.transitions import save_transitions
 
     td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std)
-    path = RunDir(a.out).save_transitions([td])
+    path = save_transitions(Path(a.out) / "transitions", [td])
     print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}")
     return 0
 

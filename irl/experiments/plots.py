@@ -1,5 +1,5 @@
 """Figures of the IRL experiments in the style of thesis Fig. 5.3-5.10, rendered to PNG bytes (the
-runner writes them with :class:`~hcgl_torchrl.runtime.outputs.RunDir` once everything succeeded)."""
+runner writes them with :func:`hcgl_torchrl.io.files.atomic_write_bytes` once everything succeeded)."""
 from __future__ import annotations
 
 import io

@@ -39,7 +39,7 @@ def test_smoke_run_writes_outputs(exp, tmp_path):
     assert summ["cpu_s"] > 0
     assert set(summ["final"]) == {"J_mean", "J_std", "L_mean", "L_std"} and summ == s
     # the saved transitions load back as a replay buffer
-    from hcgl_torchrl.runtime.outputs import load_transitions
+    from hcgl_torchrl.io.transitions import load_transitions
     rb = load_transitions(tmp_path / "transitions")
     data = rb[:]
     assert len(rb) > 0 and {"observation", "run", "env", "t"} <= set(data.keys())

@@ -31,10 +31,13 @@ def expert_theta(dim, n, var=1e-3, seed=0):
 
 
 def save_buffer(td, folder):
-    """Write ``td [R, E, T]`` as train.py does (``RunDir.save_transitions``); returns the buffer folder."""
-    from hcgl_torchrl.runtime.outputs import RunDir
+    """Write ``td [R, E, T]`` as train.py does (``hcgl_torchrl.io.transitions.save_transitions``) to
+    ``folder/transitions``; returns the buffer folder."""
+    from pathlib import Path
 
-    return RunDir(folder).save_transitions([td])
+    from hcgl_torchrl.io.transitions import save_transitions
+
+    return save_transitions(Path(folder) / "transitions", [td])
 
 
 def compose(overrides):

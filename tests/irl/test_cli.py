@@ -79,6 +79,18 @@ def test_bad_inputs(tmp_path, capsys):
     _fails(_args(good, out, "--method", "some_irl_hessian", "--eps", "1e9"), capsys, "Hessian constraint", out)
 
 
+
+def test_a_truncated_action_file_is_one_line_error_and_nothing_written(tmp_path, capsys):
+    data = save_buffer(expert_rollouts("lqr", 20, seed=0, dim=2)[0], tmp_path / "run")
+    f = data / "storage" / "action.memmap"
+    full = f.stat().st_size
+    f.write_bytes(f.read_bytes()[: full * 5 // 8])
+    out = tmp_path / "out"
+    assert cli.main(_args(data, out)) == 2
+    err = capsys.readouterr().err
+    assert f"action.memmap: {full * 5 // 8} bytes, expected {full}" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and f.stat().st_size == full * 5 // 8
+
 def test_nls_features_on_nls_data(tmp_path):
     td, _ = expert_rollouts("nls", 100, seed=0)
     buf = save_buffer(td, tmp_path / "nls")

@@ -42,6 +42,33 @@ def test_buffer_round_trip_equals_the_rollout(tmp_path):
     torch.testing.assert_close(d.next_observation, td["next", "observation"][0])
 
 
+
+def test_a_damaged_buffer_is_refused_by_name_and_left_as_is(tmp_path):
+    """from_buffer checks the folder first (hcgl_torchrl.io.transitions): a truncated memmap is a
+    DemonstrationError naming the file and both sizes, and nothing is rewritten."""
+    folder = save_buffer(lqr_rollout(torch.full((2, 2), -0.5, dtype=torch.float64), T=3), tmp_path)
+    f = folder / "storage" / "action.memmap"
+    full = f.stat().st_size                                  # 6 rows x 2 float64 = 96 bytes
+    f.write_bytes(f.read_bytes()[:40])
+    with pytest.raises(DemonstrationError, match=rf"storage/action\.memmap: 40 bytes, expected {full} \(key 'action'"):
+        Demonstrations.from_buffer(folder)
+    assert full == 96 and f.stat().st_size == 40
+
+
+def test_a_plain_rb_dumps_folder_loads_with_a_note(tmp_path):
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+    from hcgl_torchrl.io import UncheckedBufferWarning
+
+    rows = [(0, 0, 0, 1, 0), (0, 0, 1, 2, 1), (0, 1, 0, 5, 1)]
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(8))
+    rb.extend(_flat(rows))
+    rb.dumps(tmp_path / "mine")                              # no checksums.json
+    with pytest.warns(UncheckedBufferWarning, match="content not verified by checksum"):
+        d = Demonstrations.from_buffer(tmp_path / "mine")
+    assert d.n_trajectories == 2 and d.lengths.tolist() == [2, 1]
+    torch.testing.assert_close(d.observation[..., 0], torch.tensor([[1.0, 2.0], [5.0, 0.0]], dtype=torch.float64))
+
 def test_tensordict_round_trip_and_renamed_keys():
     obs = torch.randn(4, 6, 2, dtype=torch.float64)
     td = TensorDict({"s": obs, "a": obs[..., :1], "next": {"s": obs + 1}}, batch_size=[4, 6])

@@ -15,7 +15,8 @@ import pytest
 
 from train_helpers import train_cli, cfg_for
 import train  # the repository root's train.py (train_helpers puts the root on sys.path)
-from hcgl_torchrl.runtime.outputs import SLEEP_BEFORE_RENAME, RunDir, load_transitions
+from hcgl_torchrl.io.transitions import SLEEP_BEFORE_RENAME, load_transitions
+from hcgl_torchrl.runtime.outputs import RunDir
 
 ARGS = ["+exp=smoke", "trainer.epochs=1", "progress=false"]
 
