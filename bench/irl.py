@@ -23,8 +23,8 @@ import torch
 from bench.timing import best_of
 from envs.lqr import LQREnv
 from irl.experiments.common import rollout
-from irl.experiments.lqr import expert_gains
-from irl.features import LQRFeatures, feature_returns
+from irl.experiments.lqr import LQRFeatures, expert_gains
+from irl.features import feature_returns
 from irl.models import DiagonalGainModel
 from irl.phase1 import NormalWishartPrior, fit_gaussian, map_params, mle_params
 from irl.phase2 import solve_some_irl, some_irl_terms

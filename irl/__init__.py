@@ -8,8 +8,7 @@ pipeline on a user's replay buffer (``python -m irl.cli --data <folder> ...``). 
 """
 from .data import DemoKeys, Demonstrations
 from .errors import DemonstrationError, IRLSolverError
-from .features import LQRFeatures, StateFeatures, active_features, feature_returns, step_features
+from .features import StateFeatures, active_features, feature_returns, step_features
 from .models import DiagonalGainModel, LinearFeatureModel
 
-__all__ = ["Demonstrations", "DemoKeys", "DemonstrationError", "IRLSolverError", "StateFeatures", "LQRFeatures",
-           "feature_returns", "step_features", "active_features", "LinearFeatureModel", "DiagonalGainModel"]
+__all__ = ["Demonstrations", "DemoKeys", "DemonstrationError", "IRLSolverError", "StateFeatures", "feature_returns", "step_features", "active_features", "LinearFeatureModel", "DiagonalGainModel"]

@@ -5,7 +5,7 @@
 
 ``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``); ``--features`` a
 YAML file that Hydra instantiates into a reward-feature module (``irl.StateFeatures`` around any
-``hcgl_torchrl.features`` module, ``irl.LQRFeatures``, or your own ``phi(x, u, x')`` module).  The
+``hcgl_torchrl.features`` module, ``irl.experiments.lqr.LQRFeatures``, or your own ``phi(x, u, x')`` module).  The
 experts' policy model is linear-Gaussian, ``u = W' f(x)`` (``--policy linear``, ``f`` = identity or
 ``--policy-features``) or diagonal gains (``--policy diagonal``).
 

@@ -9,7 +9,8 @@ A reward-feature module is any ``nn.Module`` with ``n_features`` and
 * :class:`StateFeatures` wraps a feature module of :mod:`hcgl_torchrl.features` (RBFs, tiles, ...)
   evaluated on the state ``x`` (``on="state"``, where the thesis environments give their reward) or
   on the next state (``on="next"``);
-* :class:`LQRFeatures` is the LQR family of thesis §5.6.1, ``phi_k = -x'Q_k x - u'R_k u``.
+* experiment-specific families live with their experiment (the LQR family of thesis §5.6.1:
+  :class:`irl.experiments.lqr.LQRFeatures`).
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from torch import nn
 
 from .errors import DemonstrationError
 
-__all__ = ["StateFeatures", "LQRFeatures", "features_at", "time_chunk", "step_features", "feature_returns",
+__all__ = ["StateFeatures", "features_at", "time_chunk", "step_features", "feature_returns",
            "ActiveFeatures", "active_features"]
 
 
@@ -44,27 +45,6 @@ class StateFeatures(nn.Module):
 
     def extra_repr(self) -> str:
         return f"on={self.on!r}, n_features={self.n_features}"
-
-
-class LQRFeatures(nn.Module):
-    """``phi_k(x, u) = -x'Q_k x - u'R_k u``, ``k < dim``, with the IRL basis of
-    :func:`envs.lqr.lqr_irl_matrices` (the reward of thesis Appendix A.1 is ``phi' omega``)."""
-
-    def __init__(self, dim: int):
-        super().__init__()
-        from envs.lqr import lqr_irl_matrices
-
-        Qk, Rk = lqr_irl_matrices(int(dim))
-        self.register_buffer("Qk", Qk)
-        self.register_buffer("Rk", Rk)
-        self.n_features = self.in_dim = int(dim)
-
-    def forward(self, x, u, x_next):
-        if x.shape[-1] != self.in_dim or u.shape[-1] != self.in_dim:
-            raise ValueError(f"LQRFeatures: expected states and actions of size {self.in_dim}, got "
-                             f"{list(x.shape)} and {list(u.shape)}")
-        return -(torch.einsum("...i,kij,...j->...k", x, self.Qk.to(x.dtype), x)
-                 + torch.einsum("...i,kij,...j->...k", u, self.Rk.to(u.dtype), u))
 
 
 def features_at(demos, features: nn.Module, sl: slice) -> torch.Tensor:

@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 
 import torch
+from torch import nn
 
 from envs.lqr import LQREnv, lqr_irl_matrices, riccati_gain
 
-from ..features import LQRFeatures
 from ..models import DiagonalGainModel
 from ..phase1 import NormalWishartPrior, fit_gaussian, map_params, mle_params
 from ..phase2 import em_irl, solve_girl, solve_some_irl, some_irl_terms
@@ -28,9 +28,29 @@ from ..phase2.gradients import GPOMDPAccumulator, reinforce_matrix
 from .common import Timer, env_seed, generator, rollout, stats
 from .plots import error_vs_count
 
-__all__ = ["METHODS", "expert_gains", "run_lqr"]
+__all__ = ["METHODS", "LQRFeatures", "expert_gains", "run_lqr"]
 
 METHODS = ("some_irl", "em_irl", "girl", "some_irl_mle", "some_irl_map")
+
+
+class LQRFeatures(nn.Module):
+    """The LQR reward features of thesis §5.6.1, ``phi_k(x, u, x') = -x'Q_k x - u'R_k u`` for ``k < dim``,
+    with the IRL basis of :func:`envs.lqr.lqr_irl_matrices` (the reward of thesis Appendix A.1 is
+    ``phi' omega``); a reward-feature module of :mod:`irl.features`."""
+
+    def __init__(self, dim: int):
+        super().__init__()
+        Qk, Rk = lqr_irl_matrices(int(dim))
+        self.register_buffer("Qk", Qk)
+        self.register_buffer("Rk", Rk)
+        self.n_features = self.in_dim = int(dim)
+
+    def forward(self, x, u, x_next):
+        if x.shape[-1] != self.in_dim or u.shape[-1] != self.in_dim:
+            raise ValueError(f"LQRFeatures: expected states and actions of size {self.in_dim}, got "
+                             f"{list(x.shape)} and {list(u.shape)}")
+        return -(torch.einsum("...i,kij,...j->...k", x, self.Qk.to(x.dtype), x)
+                 + torch.einsum("...i,kij,...j->...k", u, self.Rk.to(u.dtype), u))
 
 
 def expert_gains(dim: int, omega, gamma: float) -> torch.Tensor:

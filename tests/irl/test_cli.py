@@ -67,7 +67,7 @@ def test_bad_inputs(tmp_path, capsys):
     good = save_buffer(td, tmp_path / "good")
     # features of the wrong dimension
     f3 = tmp_path / "lqr3.yaml"
-    f3.write_text("_target_: irl.LQRFeatures\ndim: 3\n")
+    f3.write_text("_target_: irl.experiments.lqr.LQRFeatures\ndim: 3\n")
     _fails(_args(good, out, features=str(f3)), capsys, "do not fit the demonstrations", out)
     # fewer trajectories than policy parameters
     few = save_buffer(expert_rollouts("lqr", 2, seed=3, dim=2)[0], tmp_path / "few")

@@ -1,7 +1,36 @@
-"""The thesis's LQR protocol (§5.6.1): 20 repetitions per N in {10, ..., 1000}, 2-D and 3-D."""
+"""The LQR experiment (§5.6.1): its reward features reproduce the environment's reward, and the
+thesis's protocol (20 repetitions per N in {10, ..., 1000}, 2-D and 3-D) meets its expectations."""
 import pytest
+import torch
 
-from irl_helpers import run_train
+from envs.lqr import LQREnv, lqr_irl_matrices
+from irl import DemonstrationError, Demonstrations, feature_returns
+from irl.experiments.lqr import LQRFeatures
+from irl_helpers import lqr_rollout, run_train
+
+
+@pytest.mark.parametrize("dim,omega", [(2, [0.3, 0.7]), (3, [0.2, 0.7, 0.1])])
+def test_lqr_features_give_the_env_reward(dim, omega):
+    """sum_t gamma^t r_t of an env with Q(omega), R(omega) equals Phi' omega."""
+    from tensordict.nn import TensorDictModule
+
+    Q, R = lqr_irl_matrices(dim, omega)
+    env = LQREnv([1, 4], dim=dim, Q=Q, R=R, dtype=torch.float64, seed=0, start="uniform")
+    theta = torch.linspace(-0.8, -0.3, 4 * dim, dtype=torch.float64).reshape(4, dim)
+    pol = TensorDictModule(lambda x: theta * x, in_keys=["observation"], out_keys=["action"])
+    td = env.rollout(50, policy=pol)
+    d = Demonstrations(td["observation"][0], td["action"][0], td["next", "observation"][0])
+    J = (td["next", "reward"][0, ..., 0] * 0.9 ** torch.arange(50, dtype=torch.float64)).sum(-1)
+    torch.testing.assert_close(feature_returns(d, LQRFeatures(dim), 0.9) @ torch.tensor(omega, dtype=torch.float64), J,
+                               rtol=1e-12, atol=1e-9)
+    x, u = td["observation"][0], td["action"][0]
+    torch.testing.assert_close(LQRFeatures(dim)(x, u, x), env.reward_features(x, u))
+
+
+def test_lqr_features_of_another_size_are_named():
+    d = Demonstrations.from_tensordict(lqr_rollout(torch.full((2, 2), -0.5, dtype=torch.float64), T=3))
+    with pytest.raises(DemonstrationError, match=r"LQRFeatures do not fit .*expected states and actions of size 3"):
+        feature_returns(d, LQRFeatures(3), 0.9)
 
 
 @pytest.mark.slow

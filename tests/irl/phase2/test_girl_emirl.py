@@ -3,7 +3,8 @@ equals girl_terms on stored trajectories."""
 import torch
 
 from envs.lqr import LQREnv
-from irl import DiagonalGainModel, LQRFeatures
+from irl import DiagonalGainModel
+from irl.experiments.lqr import LQRFeatures
 from irl.experiments.common import rollout
 from irl.phase2 import em_irl, girl, girl_terms
 from irl.phase2.gradients import GPOMDPAccumulator
