@@ -169,7 +169,7 @@ def _low_level(runs: int, seed: int, lo: PreyLow, gamma: float):
     low, high = [-math.pi, 0.0], [math.pi, rho_max]
     if lo.fourier_bounds == "orig":   # each input normalised with the other's range *(orig)*
         low, high = low[::-1], high[::-1]
-    basis = FourierBasis.generate(low, high, lo.max_frequency)
+    basis = FourierBasis.generate(lo.max_frequency, low, high)
     # the thesis's "diagonal Gaussian policy" learns its std (§3.7); learn_std=False keeps it fixed
     cls = DiagonalGaussianPolicy if lo.learn_std else GaussianPolicy
     policy = cls(2, 2, std=lo.sigma, n_runs=runs, features=basis, n_features=basis.n_features, seed=seed)

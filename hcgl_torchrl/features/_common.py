@@ -14,34 +14,42 @@ from typing import Sequence
 import torch
 from torch import nn
 
-__all__ = ["FeatureModule", "as_int", "as_int_vector", "as_int_matrix", "as_bounds", "as_dims", "grid_points", "prod"]
+__all__ = ["FeatureModule", "as_int", "as_int_vector", "as_int_matrix", "as_bounds", "as_box", "as_dims",
+           "grid_points", "prod"]
 
 
-def as_int(owner: str, name: str, value, minimum: int = 1) -> int:
-    """``value`` as a Python int ``>= minimum``; bools and non-integral numbers are refused."""
+def _call(signature: str | None) -> str:
+    return f"; the call is {signature}" if signature else ""
+
+
+def as_int(owner: str, name: str, value, minimum: int = 1, signature: str | None = None) -> int:
+    """``value`` as a Python int ``>= minimum``; bools and non-integral numbers are refused (the error
+    shows ``signature``, when given, so that an argument passed in the wrong position says so)."""
     if isinstance(value, bool):
-        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}")
+        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}{_call(signature)}")
     if isinstance(value, torch.Tensor) and value.numel() == 1 and not value.is_floating_point():
         value = value.item()
     try:
         out = operator.index(value)
     except TypeError:
-        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}") from None
+        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}{_call(signature)}") from None
     if out < minimum:
-        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {out}")
+        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {out}{_call(signature)}")
     return out
 
 
-def as_int_vector(owner: str, name: str, value, length: int, minimum: int = 1) -> tuple[int, ...]:
+def as_int_vector(owner: str, name: str, value, length: int, minimum: int = 1,
+                  signature: str | None = None) -> tuple[int, ...]:
     """A scalar (broadcast to ``length``) or a sequence of ``length`` integers ``>= minimum``."""
     if isinstance(value, torch.Tensor):
         value = value.tolist()
     if not isinstance(value, (list, tuple)) and not hasattr(value, "__len__"):
-        return (as_int(owner, name, value, minimum),) * length
+        return (as_int(owner, name, value, minimum, signature),) * length
     values = list(value)
     if len(values) != length:
-        raise ValueError(f"{owner}: {name} must have one entry per dimension ({length}), got {len(values)}")
-    return tuple(as_int(owner, f"{name}[{i}]", v, minimum) for i, v in enumerate(values))
+        raise ValueError(f"{owner}: {name} must have one entry per dimension ({length}), got {len(values)}"
+                         f"{_call(signature)}")
+    return tuple(as_int(owner, f"{name}[{i}]", v, minimum, signature) for i, v in enumerate(values))
 
 
 def as_int_matrix(owner: str, name: str, value, d: int | None = None) -> torch.Tensor:
@@ -94,6 +102,24 @@ def as_bounds(owner: str, low, high) -> tuple[torch.Tensor, torch.Tensor]:
         raise ValueError(f"{owner}: high must exceed low in every dimension; it does not in dimension(s) {bad} "
                          f"(low={lo.tolist()}, high={hi.tolist()})")
     return lo.clone(), hi.clone()
+
+
+def _is_vector(value) -> bool:
+    """A list, tuple, 1-D tensor or array (or a config list): not a scalar, a string or a matrix."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        return False
+    return getattr(value, "ndim", 1) == 1
+
+
+def as_box(owner: str, low, high, signature: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """The ``low, high`` of a ``generate`` factory: sequences with one number per dimension (then as
+    :func:`as_bounds`).  A scalar is refused naming ``signature``: every factory takes its sizes first,
+    then ``low, high``, so a scalar here is a size given in another position."""
+    bad = [name for name, v in (("low", low), ("high", high)) if not _is_vector(v)]
+    if bad:
+        raise ValueError(f"{owner}: {' and '.join(bad)} must be a sequence with one number per dimension, got "
+                         f"low={low!r}, high={high!r}{_call(signature)}")
+    return as_bounds(owner, low, high)
 
 
 def as_dims(owner: str, dims, d: int, in_dim) -> tuple[tuple[int, ...] | None, int | None]:

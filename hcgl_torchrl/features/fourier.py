@@ -5,9 +5,11 @@ import math
 
 import torch
 
-from ._common import FeatureModule, as_bounds, as_int, as_int_matrix, grid_points
+from ._common import FeatureModule, as_bounds, as_box, as_int, as_int_matrix, grid_points
 
 __all__ = ["FourierBasis"]
+
+_GENERATE = "FourierBasis.generate(max_frequency, low, high, *, dims=None, in_dim=None)"
 
 
 class FourierBasis(FeatureModule):
@@ -42,15 +44,19 @@ class FourierBasis(FeatureModule):
         self.register_buffer("_pi_c", math.pi * self.frequencies.to(self.low.dtype).T, persistent=False)  # [d, k]
 
     @classmethod
-    def generate(cls, low, high, max_frequency, dims=None, in_dim=None) -> "FourierBasis":
-        r"""All ``(n + 1)^d`` frequency vectors ``c in {0, ..., n}^d`` (``n = max_frequency``), as §3.11.3
-        lists them: row-major, last dimension fastest (``[0,0], [0,1], [0,2], [1,0], ...`` for ``n = 2``,
-        ``d = 2``).  MushroomRL ``FourierBasis.generate`` builds the same set with the first dimension
-        fastest.  The low-level ship controller of §4.3 uses ``n = 10`` over 2 inputs (121 features).
+    def generate(cls, max_frequency, low, high, *, dims=None, in_dim=None) -> "FourierBasis":
+        r"""All ``(n + 1)^d`` frequency vectors ``c in {0, ..., n}^d`` (``n = max_frequency``) over the
+        box ``[low, high]`` (sequences, one entry per dimension), as §3.11.3 lists them: row-major, last
+        dimension fastest (``[0,0], [0,1], [0,2], [1,0], ...`` for ``n = 2``, ``d = 2``).  MushroomRL
+        ``FourierBasis.generate`` builds the same set with the first dimension fastest.  The low-level
+        ship controller of §4.3 uses ``n = 10`` over 2 inputs (121 features).
+
+        The order of every factory of :mod:`hcgl_torchrl.features`: sizes, then ``low, high``, then
+        keyword-only ``dims``, ``in_dim`` and options.
         """
         owner = "FourierBasis.generate"
-        low, high = as_bounds(owner, low, high)
-        n = as_int(owner, "max_frequency", max_frequency, minimum=0)
+        n = as_int(owner, "max_frequency", max_frequency, minimum=0, signature=_GENERATE)
+        low, high = as_box(owner, low, high, _GENERATE)
         axis = torch.arange(n + 1, dtype=torch.long)
         return cls(low, high, grid_points([axis] * low.numel()), dims=dims, in_dim=in_dim)
 

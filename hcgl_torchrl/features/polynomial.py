@@ -5,9 +5,11 @@ from itertools import combinations_with_replacement
 
 import torch
 
-from ._common import FeatureModule, as_bounds, as_int, as_int_matrix
+from ._common import FeatureModule, _call, as_bounds, as_box, as_int, as_int_matrix
 
 __all__ = ["PolynomialBasis", "monomial_exponents"]
+
+_GENERATE = "PolynomialBasis.generate(max_degree, low=None, high=None, *, dims=None, in_dim=None)"
 
 
 def monomial_exponents(max_degree: int, d: int) -> torch.Tensor:
@@ -75,32 +77,36 @@ class PolynomialBasis(FeatureModule):
         self.register_buffer("_pick", pick.reshape(-1), persistent=False)
 
     @classmethod
-    def generate(cls, max_degree, input_size=None, low=None, high=None, dims=None,
-                 in_dim=None) -> "PolynomialBasis":
+    def generate(cls, max_degree, low=None, high=None, *, dims=None, in_dim=None) -> "PolynomialBasis":
         r"""All monomials of total degree ``<= max_degree`` (:func:`monomial_exponents` order); the
         constant is always included (§3.11.4).  For ``d = 2``, degree 2: ``1, x1, x2, x1^2, x1 x2, x2^2``,
         the set the thesis lists (it writes it highest degree first).
 
-        The number of variables ``d`` comes from ``input_size``, ``low``/``high`` or ``dims``; where more
-        than one is given they must agree.
+        ``low, high`` (optional, sequences with one entry per dimension) normalise each input to
+        ``[-1, 1]`` first.  The number of variables ``d`` comes from ``low``/``high``, from ``dims``
+        (``len(dims)``) or, reading the whole input, from ``in_dim``; where more than one is given they
+        must agree (a one-entry box is broadcast to the others).  The order of every factory of
+        :mod:`hcgl_torchrl.features`: sizes, then ``low, high``, then keyword-only ``dims``, ``in_dim``.
         """
         owner = "PolynomialBasis.generate"
-        n = as_int(owner, "max_degree", max_degree, minimum=0)
+        n = as_int(owner, "max_degree", max_degree, minimum=0, signature=_GENERATE)
         sizes = {}
-        if input_size is not None:
-            sizes["input_size"] = as_int(owner, "input_size", input_size, minimum=1)
         if dims is not None:
             if not hasattr(dims, "__len__"):
                 raise ValueError(f"{owner}: dims must be a sequence of input column indices, got {dims!r}")
             sizes["dims"] = len(dims)
+        elif in_dim is not None:
+            sizes["in_dim"] = as_int(owner, "in_dim", in_dim, minimum=1, signature=_GENERATE)
         if (low is None) != (high is None):
-            raise ValueError(f"{owner}: give both low and high (to normalise to [-1, 1]) or neither")
+            raise ValueError(f"{owner}: give both low and high (to normalise to [-1, 1]) or neither, got low={low!r}, "
+                             f"high={high!r}{_call(_GENERATE)}")
         if low is not None:
-            lo, _ = as_bounds(owner, low, high)
-            if lo.numel() > 1 or not sizes:  # a scalar box is broadcast to the other sizes
+            lo, _ = as_box(owner, low, high, _GENERATE)
+            if lo.numel() > 1 or not sizes:  # a one-entry box is broadcast to the other sizes
                 sizes["low/high"] = lo.numel()
         if not sizes:
-            raise ValueError(f"{owner}: give input_size (or low/high, or dims) to set the number of variables")
+            raise ValueError(f"{owner}: give in_dim (or low/high, or dims) to set the number of variables"
+                             f"{_call(_GENERATE)}")
         if len(set(sizes.values())) > 1:
             raise ValueError(f"{owner}: the number of variables disagrees: {sizes}")
         d = next(iter(sizes.values()))

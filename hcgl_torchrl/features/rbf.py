@@ -5,21 +5,28 @@ import math
 
 import torch
 
-from ._common import FeatureModule, as_bounds, as_int_vector, grid_points
+from ._common import FeatureModule, as_box, as_int_vector, grid_points
 
 __all__ = ["GaussianRBF", "thesis_rbf_scale"]
 
+_GENERATE = ("GaussianRBF.generate(n_centers_per_dim, low, high, *, dims=None, in_dim=None, constant=False, "
+             "margin=0.1)")
 
-def thesis_rbf_scale(low, high, n_centers) -> torch.Tensor:
+
+def thesis_rbf_scale(n_centers, *, low, high) -> torch.Tensor:
     r"""The thesis's width rule, "25% of overlapping between each feature" (§3.11.2):
-    :math:`\sigma_i = (\max x_i - \min x_i)^2 / n_i^3`, per dimension, as a float64 vector.
+    :math:`\sigma_i = (\max x_i - \min x_i)^2 / n_i^3`, per dimension, as a float64 vector, for
+    ``n_centers`` (an int or one per dimension) over the box ``[low, high]`` (keyword-only: a list of
+    counts and a list of bounds cannot be told apart by type, so the box is always named).
 
     This ``sigma_i`` divides the squared distance directly (:math:`e^{-(x_i - \mu_i)^2 / \sigma_i}`),
     so in the usual Gaussian form :math:`e^{-(x_i - \mu_i)^2 / (2 s_i^2)}` the standard deviation is
     :math:`s_i = \sqrt{\sigma_i / 2} = (\max x_i - \min x_i) / \sqrt{2 n_i^3}`.
     """
-    low, high = as_bounds("thesis_rbf_scale", low, high)
-    n = torch.tensor(as_int_vector("thesis_rbf_scale", "n_centers", n_centers, low.numel()), dtype=torch.float64)
+    sig = "thesis_rbf_scale(n_centers, *, low, high)"
+    low, high = as_box("thesis_rbf_scale", low, high, sig)
+    n = torch.tensor(as_int_vector("thesis_rbf_scale", "n_centers", n_centers, low.numel(), signature=sig),
+                     dtype=torch.float64)
     return (high - low) ** 2 / n ** 3
 
 
@@ -110,9 +117,11 @@ class GaussianRBF(FeatureModule):
         return (self.scale / 2).sqrt()
 
     @classmethod
-    def generate(cls, n_centers_per_dim, low, high, dims=None, in_dim=None, constant: bool = False,
+    def generate(cls, n_centers_per_dim, low, high, *, dims=None, in_dim=None, constant: bool = False,
                  margin: float = 0.1) -> "GaussianRBF":
-        r"""A uniform grid of ``prod(n_centers_per_dim)`` Gaussians over ``[low, high]`` (thesis §3.11.2).
+        r"""A uniform grid of ``prod(n_centers_per_dim)`` Gaussians over ``[low, high]`` (thesis §3.11.2);
+        ``n_centers_per_dim`` is an int (every dimension) or one per dimension, ``low`` and ``high``
+        sequences with one entry per dimension.
 
         Width: the thesis rule :func:`thesis_rbf_scale`, ``sigma_i = (high_i - low_i)^2 / n_i^3``
         ("25% of overlapping", §3.11.2, also §5.6.3's 3x3x6x2 grid).  Centres, per dimension: ``n_i``
@@ -122,11 +131,14 @@ class GaussianRBF(FeatureModule):
         ``margin=0`` puts the outer centres on ``low`` and ``high``.  Centres are ordered row-major (last
         dimension fastest; MushroomRL orders the first fastest).  Later MushroomRL releases replaced
         this width rule by ``2 * ((1 + eta) * range / n / 3)^2``; the thesis's rule is kept here.
+
+        The order of every factory of :mod:`hcgl_torchrl.features`: sizes, then ``low, high``, then
+        keyword-only ``dims``, ``in_dim`` and options.
         """
         owner = "GaussianRBF.generate"
-        low, high = as_bounds(owner, low, high)
+        low, high = as_box(owner, low, high, _GENERATE)
         d = low.numel()
-        n = as_int_vector(owner, "n_centers_per_dim", n_centers_per_dim, d, minimum=1)
+        n = as_int_vector(owner, "n_centers_per_dim", n_centers_per_dim, d, minimum=1, signature=_GENERATE)
         try:
             margin = float(margin)
         except (TypeError, ValueError):
@@ -141,7 +153,7 @@ class GaussianRBF(FeatureModule):
             else:
                 m = margin * (hi - lo) / ni
                 axes.append(torch.linspace(lo - m, hi + m, ni, dtype=torch.float64))
-        scale = thesis_rbf_scale(low, high, n)
+        scale = thesis_rbf_scale(n, low=low, high=high)
         return cls(grid_points(axes), scale, dims=dims, in_dim=in_dim, constant=constant)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -3,9 +3,12 @@ from __future__ import annotations
 
 import torch
 
-from ._common import FeatureModule, as_bounds, as_int, as_int_vector, prod
+from ._common import FeatureModule, as_bounds, as_box, as_int, as_int_vector, prod
 
 __all__ = ["Tiles"]
+
+_GENERATE = ("Tiles.generate(n_tilings, n_tiles, low, high, *, uniform=True, dims=None, in_dim=None, "
+             "output='one_hot')")
 
 _OUTPUTS = ("one_hot", "index")
 
@@ -90,9 +93,10 @@ class Tiles(FeatureModule):
         self.register_buffer("origins", self.low + self.offsets * width, persistent=False)  # tiling corners
 
     @classmethod
-    def generate(cls, n_tilings, n_tiles, low, high, uniform: bool = True, dims=None, in_dim=None,
+    def generate(cls, n_tilings, n_tiles, low, high, *, uniform: bool = True, dims=None, in_dim=None,
                  output: str = "one_hot") -> "Tiles":
-        r"""``n_tilings`` tilings of ``n_tiles`` tiles, displaced so that every one covers ``[low, high]``.
+        r"""``n_tilings`` tilings of ``n_tiles`` tiles (an int, or one per dimension), displaced so that
+        every one covers ``[low, high]`` (sequences, one entry per dimension).
 
         The layout of the thesis's code (MushroomRL ``Tiles.generate``, Fig. 3.2): tiles are widened to
         ``w = (high - low) / (n_tiles - (T - 1) / T)`` (``T = n_tilings``) and tiling ``t`` starts at
@@ -102,12 +106,16 @@ class Tiles(FeatureModule):
         cites from [84]).  Tiling 0 ends exactly at ``high``, tiling ``T - 1`` starts exactly at ``low``.
         With one tiling this is the plain grid over ``[low, high]`` (the flat ship agent's 5x5x8 tiles,
         §4.3).  MushroomRL's default is ``uniform=False``; the thesis's figure is uniform.
+
+        The order of every factory of :mod:`hcgl_torchrl.features`: sizes, then ``low, high``, then
+        keyword-only ``dims``, ``in_dim`` and options.
         """
         owner = "Tiles.generate"
-        T = as_int(owner, "n_tilings", n_tilings, minimum=1)
-        low, high = as_bounds(owner, low, high)
+        T = as_int(owner, "n_tilings", n_tilings, minimum=1, signature=_GENERATE)
+        low, high = as_box(owner, low, high, _GENERATE)
         d = low.numel()
-        n = torch.tensor(as_int_vector(owner, "n_tiles", n_tiles, d, minimum=1), dtype=torch.float64)
+        n = torch.tensor(as_int_vector(owner, "n_tiles", n_tiles, d, minimum=1, signature=_GENERATE),
+                         dtype=torch.float64)
         if not isinstance(uniform, bool):
             raise ValueError(f"{owner}: uniform must be True or False, got {uniform!r}")
         lag = (T - 1) / T

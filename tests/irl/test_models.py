@@ -8,7 +8,7 @@ from irl import DiagonalGainModel, LinearFeatureModel
 
 
 def test_linear_feature_model_matches_hcgl_policies():
-    feats = PolynomialBasis.generate(2, 2)
+    feats = PolynomialBasis.generate(2, in_dim=2)
     g = torch.Generator().manual_seed(0)
     x = torch.randn(3, 5, 2, generator=g, dtype=torch.float64)
     model = LinearFeatureModel(2, in_dim=2, features=feats)

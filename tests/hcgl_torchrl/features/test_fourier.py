@@ -14,7 +14,7 @@ THESIS_C = [[0, 0], [0, 1], [0, 2], [1, 0], [1, 1], [1, 2], [2, 0], [2, 1], [2, 
 
 
 def test_thesis_frequency_set_and_values():
-    f = FourierBasis.generate([0.0, 0.0], [2.0, 4.0], 2)
+    f = FourierBasis.generate(2, [0.0, 0.0], [2.0, 4.0])
     assert f.frequencies.tolist() == THESIS_C
     assert f.n_features == f.size == 9 and f.in_dim == 2
     # x = (0.5, 1) -> x_norm = (0.25, 0.25): cos(pi / 4 * (c1 + c2)), c1 + c2 = 0 1 2 1 2 3 2 3 4
@@ -27,10 +27,10 @@ def test_thesis_frequency_set_and_values():
 
 
 def test_one_dim_with_offset_box_and_dims():
-    f = FourierBasis.generate([-1.0], [3.0], 3, dims=[1], in_dim=2)  # x_norm = (x + 1) / 4
+    f = FourierBasis.generate(3, [-1.0], [3.0], dims=[1], in_dim=2)  # x_norm = (x + 1) / 4
     x = torch.tensor([[7.0, 1.0]], dtype=torch.float64)               # reads x[1] = 1 -> x_norm = 0.5
     torch.testing.assert_close(f(x), torch.tensor([[1.0, 0.0, -1.0, 0.0]], dtype=torch.float64))
-    assert FourierBasis.generate([0, 0], [1, 1], 10).n_features == 121  # the ship's low level, §4.3
+    assert FourierBasis.generate(10, [0, 0], [1, 1]).n_features == 121  # the ship's low level, §4.3
 
 
 def test_explicit_frequencies():
@@ -40,7 +40,7 @@ def test_explicit_frequencies():
 
 
 def test_batch_shape_dtype_and_block():
-    f = FourierBasis.generate([0.0, -1.0, 0.0], [1.0, 1.0, 2.0], 2)
+    f = FourierBasis.generate(2, [0.0, -1.0, 0.0], [1.0, 1.0, 2.0])
     x = torch.rand(4, 6, 3, dtype=torch.float64)
     out = f(x)
     assert out.shape == (4, 6, 27) and out.dtype == torch.float64
@@ -50,11 +50,11 @@ def test_batch_shape_dtype_and_block():
 
 
 @pytest.mark.parametrize("call, name", [
-    (lambda: FourierBasis.generate([0.0], [1.0], -1), "max_frequency"),
-    (lambda: FourierBasis.generate([0.0], [1.0], 2.5), "max_frequency"),
-    (lambda: FourierBasis.generate([0.0, 0.0], [1.0, 0.0], 2), "high must exceed low"),
-    (lambda: FourierBasis.generate([0.0, 0.0], [1.0, 1.0, 1.0], 2), "low and high"),
-    (lambda: FourierBasis.generate([0.0], [1.0], 2, dims=[0, 1]), "dims"),
+    (lambda: FourierBasis.generate(-1, [0.0], [1.0]), "max_frequency"),
+    (lambda: FourierBasis.generate(2.5, [0.0], [1.0]), "max_frequency"),
+    (lambda: FourierBasis.generate(2, [0.0, 0.0], [1.0, 0.0]), "high must exceed low"),
+    (lambda: FourierBasis.generate(2, [0.0, 0.0], [1.0, 1.0, 1.0]), "low and high"),
+    (lambda: FourierBasis.generate(2, [0.0], [1.0], dims=[0, 1]), "dims"),
     (lambda: FourierBasis([0.0, 0.0], [1.0, 1.0], [[1, 0, 0]]), "frequencies"),
     (lambda: FourierBasis([0.0, 0.0], [1.0, 1.0], [[0.5, 0]]), "frequencies"),
     (lambda: FourierBasis([0.0, 0.0], [1.0, 1.0], [[-1, 0]]), "frequencies"),

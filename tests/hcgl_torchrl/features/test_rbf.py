@@ -20,7 +20,7 @@ def g(x, c, s2=S2):
 
 
 def test_three_rbf_line_on_the_box_edges():
-    rbf = GaussianRBF.generate(3, 0.0, 1.0, margin=0.0)
+    rbf = GaussianRBF.generate(3, [0.0], [1.0], margin=0.0)
     torch.testing.assert_close(rbf.centers, torch.tensor([[0.0], [0.5], [1.0]], dtype=torch.float64))
     torch.testing.assert_close(rbf.scale, torch.tensor([1 / 27], dtype=torch.float64))
     torch.testing.assert_close(rbf.sigma, torch.tensor([math.sqrt(S2)], dtype=torch.float64))
@@ -64,7 +64,8 @@ def test_single_centre_constant_feature_and_dims():
 def test_thesis_grids_sizes():
     assert GaussianRBF.generate([3, 3, 6, 2], [0, 0, -math.pi, -1], [150, 150, math.pi, 1]).n_features == 108  # §5.6.3
     assert GaussianRBF.generate(5, [-3, -3], [3, 3]).n_features == 25  # §5.6.2
-    torch.testing.assert_close(thesis_rbf_scale([-3, -3], [3, 3], 5), torch.tensor([36 / 125] * 2, dtype=torch.float64))
+    torch.testing.assert_close(thesis_rbf_scale(5, low=[-3, -3], high=[3, 3]),
+                               torch.tensor([36 / 125] * 2, dtype=torch.float64))
 
 
 def test_batch_shape_dtype_block_and_save_load():

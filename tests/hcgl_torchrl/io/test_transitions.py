@@ -59,7 +59,8 @@ def test_a_saved_folder_loads_the_steps_and_lists_every_file(saved):
     assert record == buffer_checksums(saved)
     assert check_buffer_folder(saved) == {"len": R * E * T, "capacity": R * E * T, "checksum": True}
     rows = load_transitions(saved)[:]
-    assert torch.equal(rows["observation"][:, 0], 100.0 * torch.arange(E).repeat_interleave(T) + torch.arange(T).repeat(E))
+    want = 100.0 * torch.arange(E).repeat_interleave(T) + torch.arange(T).repeat(E)   # obs_0 = 100 e + t
+    assert torch.equal(rows["observation"][:, 0], want)
     assert torch.equal(rows["action"], 10 * rows["observation"][:, :1])
     assert torch.equal(rows["env"][:, 0], torch.arange(E).repeat_interleave(T))
 

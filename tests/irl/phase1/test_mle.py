@@ -18,7 +18,7 @@ def test_noiseless_diagonal_gains_are_recovered_exactly():
 def test_noiseless_linear_policy_in_features_is_recovered_exactly():
     """u = W' f(x) with quadratic features of random states, W different per trajectory, batched [2, 4]."""
     g = torch.Generator().manual_seed(1)
-    f = PolynomialBasis.generate(2, 2)
+    f = PolynomialBasis.generate(2, in_dim=2)
     model = LinearFeatureModel(2, in_dim=2, features=f)
     x = torch.randn(2, 4, 30, 2, generator=g, dtype=torch.float64)
     theta = torch.randn(2, 4, model.n_params, generator=g, dtype=torch.float64)
