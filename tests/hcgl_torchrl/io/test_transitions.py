@@ -179,3 +179,28 @@ def test_the_docs_example_prints_what_docs_train_md_says(tmp_path, monkeypatch):
         exec(compile(code, "docs/train.md", "exec"), {"__name__": "docs_example"})
     assert out.getvalue() == printed == "{'len': 30, 'capacity': 30, 'checksum': True}\ntorch.Size([30]) 1 2 4\n"
     assert (tmp_path / "my_run" / "transitions" / CHECKSUMS).is_file()
+
+
+def test_the_format_and_irl_import_nothing_of_the_trainer():
+    """No module of hcgl_torchrl/io/ or irl/ imports hcgl_torchrl.runtime (or the trainer), at module
+    level or inside a function (a static walk of every import statement)."""
+    import ast
+
+    TRAINER = ("hcgl_torchrl.runtime", "hcgl_torchrl.train")
+    root = Path(__file__).resolve().parents[3]
+    files = sorted([*(root / "hcgl_torchrl" / "io").rglob("*.py"), *(root / "irl").rglob("*.py")])
+    def imported(node, in_package):
+        if isinstance(node, ast.Import):
+            return [a.name for a in node.names]
+        if isinstance(node, ast.ImportFrom) and node.level == 0:
+            return [node.module or ""]
+        if isinstance(node, ast.ImportFrom) and in_package and node.level == 2:   # from ..runtime import x
+            return [f"hcgl_torchrl.{node.module}"]
+        return []
+
+    found = []
+    for f in files:
+        in_package = f.is_relative_to(root / "hcgl_torchrl")
+        found += [f"{f.relative_to(root)}: {name}" for node in ast.walk(ast.parse(f.read_text()))
+                  for name in imported(node, in_package) if name.startswith(TRAINER)]
+    assert len(files) > 20 and found == []
