@@ -15,10 +15,11 @@ import torch
 from torch import nn
 
 __all__ = ["FeatureModule", "as_int", "as_int_vector", "as_int_matrix", "as_bounds", "as_box", "as_dims",
-           "grid_points", "prod"]
+           "call_hint", "grid_points", "prod"]
 
 
-def _call(signature: str | None) -> str:
+def call_hint(signature: str | None) -> str:
+    """The suffix ``; the call is <signature>`` of an error message (empty without a signature)."""
     return f"; the call is {signature}" if signature else ""
 
 
@@ -26,15 +27,16 @@ def as_int(owner: str, name: str, value, minimum: int = 1, signature: str | None
     """``value`` as a Python int ``>= minimum``; bools and non-integral numbers are refused (the error
     shows ``signature``, when given, so that an argument passed in the wrong position says so)."""
     if isinstance(value, bool):
-        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}{_call(signature)}")
+        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}{call_hint(signature)}")
     if isinstance(value, torch.Tensor) and value.numel() == 1 and not value.is_floating_point():
         value = value.item()
     try:
         out = operator.index(value)
     except TypeError:
-        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}{_call(signature)}") from None
+        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}"
+                         f"{call_hint(signature)}") from None
     if out < minimum:
-        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {out}{_call(signature)}")
+        raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {out}{call_hint(signature)}")
     return out
 
 
@@ -48,7 +50,7 @@ def as_int_vector(owner: str, name: str, value, length: int, minimum: int = 1,
     values = list(value)
     if len(values) != length:
         raise ValueError(f"{owner}: {name} must have one entry per dimension ({length}), got {len(values)}"
-                         f"{_call(signature)}")
+                         f"{call_hint(signature)}")
     return tuple(as_int(owner, f"{name}[{i}]", v, minimum, signature) for i, v in enumerate(values))
 
 
@@ -118,7 +120,7 @@ def as_box(owner: str, low, high, signature: str) -> tuple[torch.Tensor, torch.T
     bad = [name for name, v in (("low", low), ("high", high)) if not _is_vector(v)]
     if bad:
         raise ValueError(f"{owner}: {' and '.join(bad)} must be a sequence with one number per dimension, got "
-                         f"low={low!r}, high={high!r}{_call(signature)}")
+                         f"low={low!r}, high={high!r}{call_hint(signature)}")
     return as_bounds(owner, low, high)
 
 

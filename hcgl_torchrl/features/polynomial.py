@@ -5,7 +5,7 @@ from itertools import combinations_with_replacement
 
 import torch
 
-from ._common import FeatureModule, _call, as_bounds, as_box, as_int, as_int_matrix
+from ._common import FeatureModule, as_bounds, as_box, as_int, as_int_matrix, call_hint
 
 __all__ = ["PolynomialBasis", "monomial_exponents"]
 
@@ -99,14 +99,14 @@ class PolynomialBasis(FeatureModule):
             sizes["in_dim"] = as_int(owner, "in_dim", in_dim, minimum=1, signature=_GENERATE)
         if (low is None) != (high is None):
             raise ValueError(f"{owner}: give both low and high (to normalise to [-1, 1]) or neither, got low={low!r}, "
-                             f"high={high!r}{_call(_GENERATE)}")
+                             f"high={high!r}{call_hint(_GENERATE)}")
         if low is not None:
             lo, _ = as_box(owner, low, high, _GENERATE)
             if lo.numel() > 1 or not sizes:  # a one-entry box is broadcast to the other sizes
                 sizes["low/high"] = lo.numel()
         if not sizes:
             raise ValueError(f"{owner}: give in_dim (or low/high, or dims) to set the number of variables"
-                             f"{_call(_GENERATE)}")
+                             f"{call_hint(_GENERATE)}")
         if len(set(sizes.values())) > 1:
             raise ValueError(f"{owner}: the number of variables disagrees: {sizes}")
         d = next(iter(sizes.values()))
