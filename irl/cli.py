@@ -5,7 +5,7 @@
 
 ``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``); ``--features`` a
 YAML file that Hydra instantiates into a reward-feature module (``irl.StateFeatures`` around any
-``hcgl_torchrl.features`` module, ``irl.LQRFeatures``, or your own ``phi(x, u, x')`` module).  The
+``hcgl_torchrl.features`` module, ``irl.experiments.lqr.LQRFeatures``, or your own ``phi(x, u, x')`` module).  The
 experts' policy model is linear-Gaussian, ``u = W' f(x)`` (``--policy linear``, ``f`` = identity or
 ``--policy-features``) or diagonal gains (``--policy diagonal``).
 
@@ -184,9 +184,9 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("outputs") / "irl" / time.strftime("%Y-%m-%d_%H-%M-%S")
-    from hcgl_torchrl.runtime.outputs import RunDir
+    from hcgl_torchrl.io.files import atomic_write_text
 
-    RunDir(out).write_text("reward.json", json.dumps(report, indent=2) + "\n")
+    atomic_write_text(out / "reward.json", json.dumps(report, indent=2) + "\n")
     _print(report)
     print(f"saved {out / 'reward.json'}")
     return 0
