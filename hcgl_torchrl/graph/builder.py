@@ -31,7 +31,7 @@ from ..blocks.base import Block
 from ..blocks.control import ControlBlock
 from ..blocks.selector import SelectorBlock, SelectorTail, active_key, chain_in_key, enter_key
 from .errors import (CycleError, DuplicateBlockError, EdgeError, NoActionDriverError, ShapeMismatchError,
-                     UnconnectedInputError, UnknownBlockError, cycle_message)
+                     UnconnectedInputError, UnknownBlockError, alarm_reader_message, cycle_message)
 from .isolation import wired_copies
 from .observation import EnvKey, check_env_key_edges, env_layout, non_vector_out_dim
 
@@ -173,11 +173,8 @@ class ControlGraph:
                     raise EdgeError(f"{e}: {e.src!r} raises no alarm; alarms come from a ControlBlock with a "
                                     f"horizon or an absorbing predicate (the end of its induced episode) or from a "
                                     f"FunctionBlock(fn, alarm=predicate) (an event on its inputs)")
-                dst = self.blocks.get(e.dst)
-                if dst is not None and not dst.accepts_alarms:
-                    raise EdgeError(f"{e}: {e.dst!r} ({type(dst).__name__}) does not read alarms, the edge would "
-                                    f"do nothing; alarms go into a ControlBlock (decides at once), a HoldBlock "
-                                    f"(latches its input) or a RewardAccumulator (restarts its sum)")
+                if e.dst in self.blocks and not self.blocks[e.dst].accepts_alarms:
+                    raise EdgeError(alarm_reader_message(e, type(self.blocks[e.dst]).__name__))
             if e.kind == "reward":
                 if not isinstance(self.blocks.get(e.dst), ControlBlock):
                     raise EdgeError(f"{e}: only control blocks take a reward; use a data edge into "

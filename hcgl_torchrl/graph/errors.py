@@ -48,3 +48,10 @@ def cycle_message(names: list[str], through_control_block: bool) -> str:
     return (f"the graph has a cycle of data edges: {' -> '.join(names)} (each block reads its inputs in the "
             f"same control cycle, so none can run first); {fix}; a value the graph sends to the environment "
             f"can also be read back from the 'action' interface (the last applied action)")
+
+
+def alarm_reader_message(edge, dst_class: str) -> str:
+    """An alarm edge into a block whose ``forward`` never reads alarms: it would do nothing."""
+    return (f"{edge}: {edge.dst!r} ({dst_class}) does not read alarms, the edge would do nothing; alarms go "
+            f"into a ControlBlock (decides at once), a HoldBlock (latches its input) or a RewardAccumulator "
+            f"(restarts its sum)")
