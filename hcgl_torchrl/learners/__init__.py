@@ -6,11 +6,11 @@ from .black_box import PGPE, REPS, RWR, BlackBoxLearner
 from .buffer import EpisodeBatch, EpisodeBuffer
 from .policy_gradient import ENAC, GPOMDP, REINFORCE, PolicyGradient
 from .reps import reps_weights
-from .rollout import EpisodeRunner
+from .rollout import EpisodeRunner, LinearReward
 from .steps import AdaptiveStep, FixedStep, StepRule
 from .torchrl_loss import LossLearner, ddpg_learner, dqn_loss_learner, ppo_learner, sac_learner, td3_learner
 
 __all__ = ["EpisodicLearner", "NonFiniteReturnError", "EpisodeBatch", "EpisodeBuffer", "PolicyGradient",
            "REINFORCE", "GPOMDP", "ENAC", "BlackBoxLearner", "PGPE", "RWR", "REPS", "reps_weights",
-           "StepRule", "FixedStep", "AdaptiveStep", "EpisodeRunner", "LossLearner", "sac_learner", "td3_learner",
+           "StepRule", "FixedStep", "AdaptiveStep", "EpisodeRunner", "LinearReward", "LossLearner", "sac_learner", "td3_learner",
            "ddpg_learner", "dqn_loss_learner", "ppo_learner"]

@@ -39,11 +39,14 @@ class EpisodicLearner:
         discount: ``"decision"`` (``gamma^k``) or ``"time"`` (``gamma^(env steps)``, from ``n_steps``).
     """
 
+    #: transition fields the update needs only summed over each episode (``EpisodeBatch.sums``)
+    summed_fields: tuple = ()
+
     def __init__(self, n_runs: int, n_episodes: int, gamma: float = 1.0, discount: str = "decision"):
         if not 0.0 <= float(gamma) <= 1.0:
             raise ValueError(f"{type(self).__name__}: gamma must be in [0, 1], got {gamma!r}")
         self.n_runs, self.n_episodes, self.gamma = int(n_runs), int(n_episodes), float(gamma)
-        self.buffer = EpisodeBuffer(self.n_runs, self.n_episodes, gamma, discount)
+        self.buffer = EpisodeBuffer(self.n_runs, self.n_episodes, gamma, discount, summed=self.summed_fields)
         self.block: str | None = None
         self.n_updates = torch.zeros(self.n_runs, dtype=torch.long)
 

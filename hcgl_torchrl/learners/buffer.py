@@ -28,7 +28,9 @@ class EpisodeBatch:
 
     ``reward``, ``discount``, ``mask``: ``[R, n, T]`` (``discount`` is ``gamma^k`` for the k-th
     decision, or ``gamma^(env steps before it)`` with ``discount="time"``); ``fields``: the learner's
-    per-transition fields, ``[R, n, T, ...]``; ``ready [R]``: runs that have ``n`` episodes here.
+    per-transition fields, ``[R, n, T, ...]`` (zero past an episode's end); ``sums``: the fields the
+    buffer was asked to sum (``EpisodeBuffer(summed=...)``), summed over each episode's decisions,
+    ``[R, n, ...]`` (never padded to ``T``); ``ready [R]``: runs that have ``n`` episodes here.
     """
 
     ready: torch.Tensor
@@ -37,6 +39,7 @@ class EpisodeBatch:
     mask: torch.Tensor
     length: torch.Tensor
     fields: dict = field(default_factory=dict)
+    sums: dict = field(default_factory=dict)
 
     @property
     def returns(self) -> torch.Tensor:
@@ -57,9 +60,12 @@ class EpisodeBatch:
 
 
 class EpisodeBuffer:
-    """See the module docstring.  ``gamma``/``discount`` set the batch's discount factors."""
+    """See the module docstring.  ``gamma``/``discount`` set the batch's discount factors; the fields
+    named in ``summed`` reach the batch only as per-episode sums (``EpisodeBatch.sums``): a learner that
+    needs no more (REINFORCE's summed scores) then costs ``[R, n, ...]``, not ``[R, n, T, ...]``."""
 
-    def __init__(self, n_runs: int, n_episodes: int, gamma: float = 1.0, discount: str = "decision"):
+    def __init__(self, n_runs: int, n_episodes: int, gamma: float = 1.0, discount: str = "decision",
+                 summed: tuple = ()):
         if not isinstance(n_episodes, int) or n_episodes <= 0:
             raise ValueError(f"n_episodes must be a positive int, got {n_episodes!r}")
         if discount not in ("decision", "time"):
@@ -69,6 +75,7 @@ class EpisodeBuffer:
             raise ValueError(f"at most {1 << _RUN_BITS} runs, got {n_runs}")
         self.n_runs, self.n = n_runs, n_episodes
         self.gamma, self.discount = float(gamma), discount
+        self.summed = tuple(summed)
         self.clear()
 
     def clear(self) -> None:
@@ -220,6 +227,11 @@ class EpisodeBuffer:
             ns = dense(tr["n_steps"]).double()
             k = torch.cumsum(ns, -1) - ns
         discount = torch.where(mask, self.gamma ** k, torch.zeros_like(k))
-        fields = {k_[2:]: dense(v) for k_, v in tr.items() if k_.startswith("f:")}
+        fields, sums = {}, {}
+        for k_, v in tr.items():
+            if k_.startswith("f:") and k_[2:] in self.summed:
+                sums[k_[2:]] = v.new_zeros(R * n, *v.shape[1:]).index_add_(0, slot, v).reshape(R, n, *v.shape[1:])
+            elif k_.startswith("f:"):
+                fields[k_[2:]] = dense(v)
         return EpisodeBatch(ready=ready, reward=dense(tr["reward"]), discount=discount, mask=mask,
-                            length=mask.sum(-1), fields=fields)
+                            length=mask.sum(-1), fields=fields, sums=sums)

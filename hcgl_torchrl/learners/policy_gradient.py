@@ -61,8 +61,13 @@ class PolicyGradient(EpisodicLearner):
         return stats
 
     @staticmethod
-    def _scores(batch: EpisodeBatch) -> torch.Tensor:
-        return batch.fields["score"] * batch.mask.unsqueeze(-1)
+    def _summed_scores(batch: EpisodeBatch) -> torch.Tensor:
+        """``sum_t psi_t`` over each episode's decisions, ``[R, n, P]``: the buffer's per-episode sum
+        (``summed_fields``), or the masked sum of dense ``[R, n, T, P]`` scores."""
+        if "score" in batch.sums:
+            return batch.sums["score"]
+        psi = batch.fields["score"]
+        return torch.einsum("rntp,rnt->rnp", psi, batch.mask.to(psi.dtype))
 
 
 class REINFORCE(PolicyGradient):
@@ -70,10 +75,15 @@ class REINFORCE(PolicyGradient):
 
     ``g_k = 1/n sum_i (sum_t psi_{t,k}) (J_i - b_k)``,
     ``b_k = sum_i (sum_t psi_{t,k})^2 J_i / sum_i (sum_t psi_{t,k})^2``.
+
+    Only the summed scores ``sum_t psi_t`` are used, so the buffer sums them per episode
+    (``summed_fields``) instead of padding ``[R, n, T, P]`` scores.
     """
 
+    summed_fields = ("score",)
+
     def estimate(self, batch):
-        s = self._scores(batch).sum(2)                       # [R, n, P]
+        s = self._summed_scores(batch)                        # [R, n, P]
         J = batch.returns.unsqueeze(-1)                      # [R, n, 1]
         b = _ratio((s * s * J).sum(1), (s * s).sum(1))       # [R, P]
         return (s * (J - b.unsqueeze(1))).mean(1)
@@ -116,10 +126,12 @@ class ENAC(PolicyGradient):
     from the least-squares fit ``[sum_t psi_t, 1] [w; v] = J_i`` over the ``n`` episodes (the
     constant column is the variance-minimising baseline ``v``), solved with the pseudo-inverse.
     The step rule is applied to ``w`` (Euclidean adaptive step on the natural gradient, as
-    MushroomRL does)."""
+    MushroomRL does).  Like REINFORCE it needs only the summed scores (``summed_fields``)."""
+
+    summed_fields = ("score",)
 
     def estimate(self, batch):
-        s = self._scores(batch).sum(2)                       # [R, n, P]
+        s = self._summed_scores(batch)                        # [R, n, P]
         X = torch.cat([s, torch.ones_like(s[..., :1])], -1)  # [R, n, P + 1]
         wv = torch.linalg.pinv(X) @ batch.returns.unsqueeze(-1)
         return wv[..., :-1, 0]

@@ -78,14 +78,14 @@ def main(argv=None) -> int:
 def _ship(a) -> int:
     from pathlib import Path
 
-    from .common import generator
+    from .common import env_seed, generator
     from .ship_data import expert_demonstrations, save_demonstrations
-    from .ship_rl import expert_params, make_env, policy_features, reinforce
+    from .ship_rl import expert_params, make_env, policy_features, train_reinforce
 
     if a.n < 1 or a.horizon < 2 or a.iterations < 0:
         print("error: --n >= 1, --horizon >= 2 and --iterations >= 0 are required", file=sys.stderr)
         return 2
-    env = make_env(a.horizon)
+    env = make_env((1, 1), a.horizon)
     pf = policy_features(env)
     if a.theta is not None:
         theta_R = torch.as_tensor(torch.load(a.theta), dtype=torch.float64).reshape(-1)
@@ -94,10 +94,10 @@ def _ship(a) -> int:
                   file=sys.stderr)
             return 2
     else:
-        theta_R = reinforce(env, pf, torch.zeros(1, pf.n_features, dtype=torch.float64), a.iterations, 20, 0.05,
-                            0.01, 0.99, a.horizon, generator(a.seed, 1), log=print)["theta"][0]
+        theta_R = train_reinforce(pf, torch.zeros(1, pf.n_features, dtype=torch.float64), a.iterations, 20, 0.05,
+                                  0.01, 0.99, a.horizon, env_seed(a.seed, 1), log=print)["theta"][0]
     theta = expert_params(theta_R, 0.1, (a.n,), generator(a.seed, a.n, 2))
-    demos, term, _ = expert_demonstrations(env, theta, pf, a.horizon, 0.99)
+    demos, term, _ = expert_demonstrations(theta, pf, a.horizon, 0.99)
     path = save_demonstrations(Path(a.out) / "transitions", demos, term)
     torch.save(theta_R, Path(a.out) / "theta_R.pt")
     print(f"saved {a.n} ship expert trajectories ({int(demos.lengths.sum())} steps) to {path}; theta_R to "

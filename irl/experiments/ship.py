@@ -3,8 +3,10 @@ curvature against CSI and SCIRL on the *difficult* preset, run by ``python train
 
 Protocol (conf/irl/ship.yaml; where the thesis is silent the choice is ours and said so):
 
-1. **Experts' mean.** REINFORCE (:func:`.ship_rl.reinforce`) trains a linear policy over 3x3x6x2
-   Gaussian RBFs (25% overlap) on the true reward from ``theta = 0``; its parameters are ``theta_R``.
+1. **Experts' mean.** REINFORCE (:func:`.ship_rl.train_reinforce`: the library's
+   :class:`~hcgl_torchrl.learners.REINFORCE` fed by :class:`~hcgl_torchrl.learners.EpisodeRunner`)
+   trains a linear policy over 3x3x6x2 Gaussian RBFs (25% overlap) on the true reward from
+   ``theta = 0``; its parameters are ``theta_R``.
 2. **Demonstrations.** For each trajectory count ``N`` and repetition, experts ``theta_i ~ N(theta_R,
    0.1 I)`` act deterministically, one trajectory each, from the fixed start (``horizon`` steps at most).
 3. **Reward recovery** on each data set, with reward features 20x20 tiles over ``(x, y)``:
@@ -16,7 +18,9 @@ Protocol (conf/irl/ship.yaml; where the thesis is silent the choice is ours and 
    set above the start of its call, :class:`.ship_data.PeakRSS`; glibc's mmap threshold fixed so freed
    tensors leave the resident set) from the demonstrations in memory to its reward weights.
 4. **Metric** (thesis): REINFORCE trains a policy of the same family on each recovered reward (all of
-   them at once, batched over runs, same budget and start ``theta = 0``); its feature expectations --
+   them at once, batched over runs, each run with its reward ``phi(x)' omega_r``
+   (:class:`~hcgl_torchrl.learners.LinearReward`), same budget and start ``theta = 0``); its feature
+   expectations --
    the deterministic final policy's discounted tile-feature returns -- are compared with the experts'
    mean: ``||Phi(imitator) - mean_i Phi_i||_2``.  The same error of ``theta_R`` itself (the policy
    REINFORCE found on the true reward) is the reference line.
@@ -39,10 +43,10 @@ from ..errors import IRLSolverError
 from ..features import StateFeatures, active_features, feature_returns, features_at, time_chunk
 from ..phase2 import solve_some_irl, some_irl_terms
 from ..phase2.hessian_cuts import hessian_cuts
-from .common import generator, solve_or_relax, stats
+from .common import env_seed, generator, solve_or_relax, stats
 from .config import _need
-from .ship_data import PeakRSS, expert_demonstrations, fix_malloc_threshold
-from .ship_rl import expert_params, make_env, policy_features, reinforce, reward_features, rollout
+from .ship_data import PeakRSS, fix_malloc_threshold
+from .ship_rl import evaluate, expert_params, linear_reward, make_env, policy_features, reward_features, train_reinforce
 
 __all__ = ["METHODS", "run_ship", "check_ship_config"]
 
@@ -228,7 +232,7 @@ def run_ship(c: dict, seed: int, log=print):
     walls = {}
     t_all = time.perf_counter()
     H, gamma, reps = int(c["horizon"]), float(c["gamma"]), int(c["repetitions"])
-    env = make_env(H)
+    env = make_env((1, 1), H)
     pfeat = policy_features(env, c["expert"]["policy_rbf"])
     P = pfeat.n_features
     rkind, rn = c["reward_features"]["kind"], c["reward_features"]["n"]
@@ -243,11 +247,11 @@ def run_ship(c: dict, seed: int, log=print):
     t0 = time.perf_counter()
     er = c["expert"]["reinforce"]
     log(f"irl_ship: REINFORCE for the experts' mean ({er['iterations']} iterations x {er['n_episodes']} episodes)")
-    expert_run = reinforce(env, pfeat, torch.zeros(1, P, dtype=torch.float64), int(er["iterations"]),
-                           int(er["n_episodes"]), float(er["std"]), float(er["eps"]), gamma, H,
-                           generator(seed, 1), log=log)
+    expert_run = train_reinforce(pfeat, torch.zeros(1, P, dtype=torch.float64), int(er["iterations"]),
+                                 int(er["n_episodes"]), float(er["std"]), float(er["eps"]), gamma, H,
+                                 env_seed(seed, 1), log=log)
     theta_R = expert_run["theta"][0]
-    ref = rollout(env, theta_R.unsqueeze(0), pfeat, H, gamma, rfeat=rfeat, record=True)
+    ref = evaluate(theta_R.unsqueeze(0), pfeat, H, gamma, rfeat)
     walls["expert_reinforce"] = time.perf_counter() - t0
     log(f"irl_ship: theta_R: J = {float(ref['J'][0]):.2f}, {int(ref['length'][0])} steps, gate "
         f"{bool(ref['gate'][0])}")
@@ -262,9 +266,9 @@ def run_ship(c: dict, seed: int, log=print):
     t0 = time.perf_counter()
     for N in counts:
         theta = expert_params(theta_R, var, (reps * N,), generator(seed, N, 2))
-        demos, term, Phi = expert_demonstrations(env, theta, pfeat, H, gamma, rfeat)
-        out = rollout(env, theta, pfeat, H, gamma)
-        expert_gate[str(N)] = float(out["gate"].double().mean())
+        ev = evaluate(theta, pfeat, H, gamma, rfeat)
+        demos, term, Phi = ev["demos"], ev["terminated"], ev["Phi"]
+        expert_gate[str(N)] = float(ev["gate"].double().mean())
         sets = _split(demos, term, Phi, reps, N)
         fe_expert[N] = torch.stack([s[2].mean(0) for s in sets])                       # [reps, K]
         ref_err[str(N)] = stats((ref["Phi"][0] - fe_expert[N]).norm(dim=-1))
@@ -293,10 +297,10 @@ def run_ship(c: dict, seed: int, log=print):
     ok = torch.tensor([bool(torch.isfinite(w).all()) for *_, w in runs])
     log(f"irl_ship: REINFORCE imitators for {len(runs)} recovered rewards ({im['iterations']} iterations x "
         f"{im['n_episodes']} episodes)")
-    imit = reinforce(env, pfeat, torch.zeros(len(runs), P, dtype=torch.float64), int(im["iterations"]),
-                     int(im["n_episodes"]), float(im["std"]), float(im["eps"]), gamma, H, generator(seed, 3),
-                     rfeat, omega, log=log)
-    final = rollout(env, imit["theta"], pfeat, H, gamma, rfeat=rfeat, record=True)
+    imit = train_reinforce(pfeat, torch.zeros(len(runs), P, dtype=torch.float64), int(im["iterations"]),
+                           int(im["n_episodes"]), float(im["std"]), float(im["eps"]), gamma, H, env_seed(seed, 3),
+                           linear_reward(rfeat, omega), log=log)
+    final = evaluate(imit["theta"], pfeat, H, gamma, rfeat)
     walls["imitators"] = time.perf_counter() - t0
     fe_err = {m: {} for m in methods}
     gate = {m: {} for m in methods}
@@ -328,15 +332,15 @@ def run_ship(c: dict, seed: int, log=print):
             ws.append(w)
             sts.append(s)
         okr = torch.stack([torch.isfinite(w).all() for w in ws])
-        imr = reinforce(env, pfeat, torch.zeros(len(ws), P, dtype=torch.float64), int(im["iterations"]),
-                        int(im["n_episodes"]), float(im["std"]), float(im["eps"]), gamma, H, generator(seed, 4),
-                        rbf, torch.stack([torch.nan_to_num(w) for w in ws]))
-        fr = rollout(env, imr["theta"], pfeat, H, gamma, rfeat=rbf, record=True)
+        imr = train_reinforce(pfeat, torch.zeros(len(ws), P, dtype=torch.float64), int(im["iterations"]),
+                              int(im["n_episodes"]), float(im["std"]), float(im["eps"]), gamma, H, env_seed(seed, 4),
+                              linear_reward(rbf, torch.stack([torch.nan_to_num(w) for w in ws])))
+        fr = evaluate(imr["theta"], pfeat, H, gamma, rbf)
         for i, m in enumerate(rbf_methods):
             e = float((fr["Phi"][i] - Phi_rbf.mean(0)).norm()) if bool(okr[i]) else None
             rbf_res[m] = {"feature_error": e, "status": sts[i], "gate": bool(fr["gate"][i]), "J": float(fr["J"][i])}
             if bool(okr[i]):                 # a failed constraint has no reward to imitate
-                rbf_traj[m] = fr["observation"][i][fr["mask"][i]]
+                rbf_traj[m] = fr["demos"].observation[i][fr["demos"].mask[i]]
     walls["rbf_variant"] = time.perf_counter() - t0
 
     # figures and summary
@@ -349,7 +353,8 @@ def run_ship(c: dict, seed: int, log=print):
     if keep is not None:
         d0 = keep[0]
         last = [i for i, (mm, nn, r, _) in enumerate(runs) if nn == counts[-1] and r == 0]
-        imit_traj = {runs[i][0]: final["observation"][i][final["mask"][i]] for i in last if bool(ok[i])}
+        fd = final["demos"]
+        imit_traj = {runs[i][0]: fd.observation[i][fd.mask[i]] for i in last if bool(ok[i])}
         ex = [d0.observation[j][d0.mask[j]] for j in range(min(d0.n_trajectories, 30))]
         figures["ship_trajectories_tiles.png"] = trajectories(
             ex, imit_traj, env, f"Imitators of the recovered rewards, 20x20 tiles, N = {counts[-1]}")

@@ -19,18 +19,17 @@ import torch
 from tensordict import TensorDict
 
 from ..data import Demonstrations
-from .ship_rl import rollout
+from .ship_rl import evaluate
 
 __all__ = ["expert_demonstrations", "save_demonstrations", "PeakRSS", "fix_malloc_threshold"]
 
 
-def expert_demonstrations(env, theta: torch.Tensor, pfeat, horizon: int, gamma: float, rfeat=None):
-    """Deterministic rollouts of the experts ``theta [B, P]``: ``(demos [B, T], terminated [B], Phi [B, K])``
-    (``Phi`` streamed during the rollout with ``rfeat``; None without)."""
-    out = rollout(env, theta, pfeat, horizon, gamma, rfeat=rfeat, record=True)
-    demos = Demonstrations(out["observation"], out["action"], out["next_observation"], out["mask"],
-                           params=theta, source="ship experts")
-    return demos, out["terminated"], out["Phi"]
+def expert_demonstrations(theta: torch.Tensor, pfeat, horizon: int, gamma: float, rfeat=None):
+    """Deterministic rollouts of the experts ``theta [B, P]`` (:func:`.ship_rl.evaluate`):
+    ``(demos [B, T], terminated [B], Phi [B, K])`` (``Phi``: the discounted ``rfeat`` returns; None
+    without ``rfeat``)."""
+    out = evaluate(theta, pfeat, horizon, gamma, rfeat)
+    return out["demos"], out["terminated"], out.get("Phi")
 
 
 def save_demonstrations(folder, demos: Demonstrations, terminated: torch.Tensor) -> Path:

@@ -1,6 +1,6 @@
-"""The ship IRL experiment (§5.6.3): the batched rollout against the TorchRL environment, feature
-returns against irl.features, the demonstrations' replay-buffer round trip, the memory meter, config
-errors, and a tiny-budget smoke run of ``+exp=irl_ship``."""
+"""The ship IRL experiment (§5.6.3): the deterministic evaluation against a hand trace of the straight
+run (length, return, tile-feature returns), the per-run tile reward, the demonstrations' replay-buffer
+round trip, the memory meter, config errors, and a tiny-budget smoke run of ``+exp=irl_ship``."""
 import math
 
 import pytest
@@ -8,9 +8,9 @@ import torch
 
 from irl.data import Demonstrations
 from irl.experiments.ship import check_ship_config
+from hcgl_torchrl.learners import LinearReward
 from irl.experiments.ship_data import PeakRSS, expert_demonstrations, save_demonstrations
-from irl.experiments.ship_rl import make_env, policy_features, reward_features, rollout
-from irl.features import StateFeatures, feature_returns
+from irl.experiments.ship_rl import evaluate, linear_reward, make_env, policy_features, reward_features
 from irl_helpers import run_train
 
 TINY = ["+exp=irl_ship", "irl.counts=[4,6]", "irl.repetitions=1", "irl.horizon=40", "irl.expert.reinforce.iterations=2",
@@ -22,62 +22,61 @@ def _theta(P, B, seed=0):
     return 0.05 * torch.randn(B, P, generator=torch.Generator().manual_seed(seed), dtype=torch.float64)
 
 
-def test_rollout_is_the_environment_step_by_step():
-    env = make_env(60)
-    pf = policy_features(env, [2, 2, 2, 1])
-    th = _theta(pf.n_features, 3)
-    out = rollout(env, th, pf, 60, 0.99, record=True)
-    big = type(env)([3], preset="difficult", horizon=60)            # the TorchRL path, batch [3]
-    td = big.reset()
-    J = torch.zeros(3, dtype=torch.float64)
-    alive = torch.ones(3, dtype=torch.bool)
-    for t in range(60):
-        x = td["observation"]
-        assert torch.allclose(x[alive], out["observation"][alive, t]), t
-        td["action"] = (pf(x) * th).sum(-1, keepdim=True)
-        td = big.step(td)
-        J += torch.where(alive, 0.99 ** t * td["next", "reward"][:, 0], 0.0)
-        alive &= ~td["next", "done"][:, 0]
-        td = td["next"].exclude("reward")
-        if not alive.any():
+def _straight_run(horizon, gamma=0.99):
+    """Hand trace of ``theta = 0`` (``u = 0``) from the fixed start ``(0, 0, pi/2, 0)``: the ship moves
+    along ``y = 0`` by ``v dt sin(pi/2)`` per step, never meets the gate, and leaves the field once
+    ``x > 150`` (reward -10000 on that step, -1 before).  Returns the visited ``x`` before each step, the
+    length and the discounted return."""
+    x, xs = 0.0, []
+    while len(xs) < horizon:
+        xs.append(x)
+        x += 3.0 * 0.2 * math.sin(math.pi / 2)
+        if x > 150.0:
             break
-    assert torch.allclose(J, out["J"])
+    L = len(xs)
+    left = x > 150.0
+    J = -sum(gamma ** t for t in range(L - 1)) + (-10000.0 if left else -1.0) * gamma ** (L - 1)
+    return xs, L, J, left
 
 
-def test_exploring_rollout_rows_are_independent():
-    # episode b's noise is row b of one [B, horizon] draw: changing (or shortening) another row's episode,
-    # or appending rows, leaves it unchanged -- so one recovered reward's imitator cannot move another's
-    env = make_env(80)
-    pf = policy_features(env, [2, 2, 2, 1])
-    th = _theta(pf.n_features, 3)
-    run = lambda t: rollout(env, t, pf, 80, 0.99, std=0.05, generator=torch.Generator().manual_seed(7))  # noqa: E731
-    a = run(th)
-    th2 = th.clone()
-    th2[0] = 5.0                                                  # row 0 now leaves the field at once
-    b = run(th2)
-    c = run(torch.cat([th, th[:1]]))                              # one row appended
-    assert int(b["length"][0]) < int(a["length"][0])
-    for k in ("J", "length"):
-        assert torch.equal(a[k][1:], b[k][1:]) and torch.equal(a[k], c[k][:3])
-
-
-def test_streamed_feature_returns_match_irl_features():
-    env = make_env(80)
+def test_evaluate_straight_run_closed_form():
+    env = make_env((1, 1), 300)
     pf, rf = policy_features(env, [2, 2, 2, 1]), reward_features(env, "tiles")
-    demos, term, Phi = expert_demonstrations(env, _theta(pf.n_features, 5, 1), pf, 80, 0.99, rf)
-    assert torch.allclose(Phi, feature_returns(demos, StateFeatures(rf), 0.99))
-    # one tile per step: the discounted tile returns add up to sum_t gamma^t over each trajectory
-    L = demos.lengths.double()
-    assert torch.allclose(Phi.sum(-1), (1 - 0.99 ** L) / (1 - 0.99))
-    rbf = reward_features(env, "rbf")
-    _, _, Phi2 = expert_demonstrations(env, _theta(pf.n_features, 5, 1), pf, 80, 0.99, rbf)
-    assert torch.allclose(Phi2, feature_returns(demos, StateFeatures(rbf), 0.99))
+    xs, L, J, left = _straight_run(300)
+    assert left and 200 < L < 300
+    out = evaluate(torch.zeros(1, pf.n_features, dtype=torch.float64), pf, 300, 0.99, rf)
+    assert int(out["length"][0]) == L and bool(out["terminated"][0]) and not bool(out["gate"][0])
+    assert abs(float(out["J"][0]) - J) < 1e-9 * abs(J)
+    # one 7.5 m tile per step along y = 0: tile (floor(x / 7.5), 0), flat index 20 * ix (clamped at 19)
+    Phi = torch.zeros(400, dtype=torch.float64)
+    for t, x in enumerate(xs):
+        Phi[20 * min(int(x // 7.5), 19)] += 0.99 ** t
+    assert torch.allclose(out["Phi"][0], Phi)
+    demos = out["demos"]
+    assert demos.n_trajectories == 1 and int(demos.lengths[0]) == L
+    assert torch.allclose(demos.observation[0, :L, 0], torch.tensor(xs, dtype=torch.float64))
+    # cut by a shorter horizon: truncated, not terminated, J = -sum_t gamma^t
+    short = evaluate(torch.zeros(2, pf.n_features, dtype=torch.float64), pf, 40, 0.99)
+    assert short["length"].tolist() == [40, 40] and not bool(short["terminated"].any())
+    assert torch.allclose(short["J"], torch.full((2,), -(1 - 0.99 ** 40) / 0.01, dtype=torch.float64))
+
+
+def test_linear_reward_reads_tiles_through_their_index():
+    env = make_env((1, 1), 10)
+    rf = reward_features(env, "tiles")
+    omega = torch.rand(3, 400, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    x = 150 * torch.rand(3, 5, 4, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    fast = linear_reward(rf, omega)
+    assert fast.index                                         # the gather path
+    expected = (rf(x) * omega.unsqueeze(1)).sum(-1, keepdim=True)
+    assert torch.allclose(fast(x, None, None), expected)
+    assert torch.allclose(LinearReward(rf, omega)(x, None, None), expected)
 
 
 def test_demonstrations_round_trip_through_the_buffer(tmp_path):
-    env = make_env(50)
+    env = make_env((1, 1), 50)
     pf = policy_features(env, [2, 2, 2, 1])
-    demos, term, _ = expert_demonstrations(env, _theta(pf.n_features, 4, 2) * 20, pf, 50, 0.99)
+    demos, term, _ = expert_demonstrations(_theta(pf.n_features, 4, 2) * 20, pf, 50, 0.99)
     path = save_demonstrations(tmp_path / "transitions", demos, term)
     back = Demonstrations.from_buffer(path)
     assert back.n_trajectories == 4 and back.n_dropped == 0
