@@ -111,3 +111,22 @@ def test_bad_arguments_are_refused():
         LinearReward(lambda x: x, torch.tensor([[math.nan, 1.0]]))
     with pytest.raises(ValueError, match="for 3 runs"):
         EpisodeRunner(env, _gain_policy, reward=LinearReward(lambda x: x, torch.ones(3, 2))).run()
+
+
+def test_the_docs_example_runs():
+    # docs/learners.md, "Standalone rollouts": the example runs as written; the returns rise
+    import contextlib
+    import io
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[3] / "docs" / "learners.md").read_text()
+    section = doc[doc.index("## Standalone rollouts"):]
+    code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "docs/learners.md", "exec"), {})
+    lines = out.getvalue().splitlines()
+    J = [sum(eval(line.split(" ", 1)[1])) / 4 for line in lines[:5]]
+    assert all(b > a for a, b in zip(J, J[1:])) and -270 < J[0] < -250, J
+    assert lines[5] == "torch.Size([4, 50, 20, 2]) True"
