@@ -109,7 +109,8 @@ class EpisodeRunner:
         if seed is not None:
             if not isinstance(getattr(policy, "generator", None), torch.Generator):
                 raise ValueError(f"EpisodeRunner: seed= reseeds the policy's generator, but "
-                                 f"{type(policy).__name__} has no torch.Generator attribute 'generator'")
+                                 f"{type(policy).__name__} has no torch.Generator attribute 'generator'; "
+                                 f"leave seed=None (a deterministic or black-box policy needs none)")
             self.generator = torch.Generator().manual_seed(int(seed))
         self.n_waves = 0
 

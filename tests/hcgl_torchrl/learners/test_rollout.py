@@ -44,7 +44,8 @@ def test_rollout_matches_the_closed_form_lqr_return():
 
 
 def test_linear_reward_per_run_replaces_the_env_reward():
-    # r = x' w_r on the state before the step: x_t = 10 (1 + c)^t (1, 1), so J_r = 10 (w_r1 + w_r2) sum_t (0.9 (1 + c))^t
+    # r = x' w_r on the state before the step: x_t = 10 (1 + c)^t (1, 1), so
+    # J_r = 10 (w_r1 + w_r2) sum_t (0.9 (1 + c))^t
     w = torch.tensor([[1.0, 2.0], [0.5, -1.0]], dtype=torch.float64)
     env = LQREnv([2, 1], dtype=torch.float64, seed=0, horizon=T, gamma=GAMMA)
     data = EpisodeRunner(env, _gain_policy, gamma=GAMMA, reward=LinearReward(lambda x: x, w)).run()
@@ -78,7 +79,8 @@ def _ship_actions(turn_first: bool, seed):
     explored actions in the second."""
     env = ShipSteeringEnv([2, 3], preset="difficult", horizon=60, seed=0)
     f = GaussianRBF.generate([2, 2, 2, 1], env.state_low, env.state_high)
-    W = torch.tensor([10.0 if turn_first else -10.0, 10.0], dtype=torch.float64).view(2, 1, 1).expand(2, f.n_features, 1)
+    gain = torch.tensor([10.0 if turn_first else -10.0, 10.0], dtype=torch.float64)
+    W = gain.view(2, 1, 1).expand(2, f.n_features, 1)
     pol = GaussianPolicy(4, 1, std=0.05, n_runs=2, features=f, n_features=f.n_features, weights=W, seed=3)
     runner = EpisodeRunner(env, pol, seed=seed)
     first = runner.rollout()
