@@ -15,7 +15,8 @@ methods: [some_irl, some_irl_hessian, some_irl_curvature, csi, scirl]
 baseline: optimal
 # The experts: theta_i ~ N(theta_R, var I) with theta_R trained by REINFORCE on the true reward from 0,
 # linear in policy_rbf Gaussian RBFs over (x, y, theta, omega) (thesis: 3x3x6x2, 25% overlap, var 0.1).
-# REINFORCE: iterations x n_episodes episodes, exploration std, adaptive step bound eps.
+# REINFORCE (hcgl_torchrl.learners.REINFORCE; one EpisodeRunner wave of n_episodes episodes per run and
+# iteration): iterations, n_episodes, exploration std, adaptive step bound eps.
 expert:
   var: 0.1
   policy_rbf: [3, 3, 6, 2]
@@ -28,7 +29,8 @@ expert:
 reward_features:
   kind: tiles
   n: [20, 20]
-# REINFORCE trained on each recovered reward (same policy family, from theta = 0), batched over runs.
+# REINFORCE trained on each recovered reward (same policy family, from theta = 0), batched over runs: run r's
+# reward is phi(x)' omega_r (hcgl_torchrl.learners.LinearReward).
 imitator:
   iterations: 80
   n_episodes: 10
