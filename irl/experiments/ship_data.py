@@ -11,8 +11,6 @@ parameters), in the TorchRL ``TensorDictReplayBuffer.dumps`` layout of ``train.p
 from __future__ import annotations
 
 import ctypes
-import os
-import shutil
 from pathlib import Path
 
 import torch
@@ -33,9 +31,9 @@ def expert_demonstrations(theta: torch.Tensor, pfeat, horizon: int, gamma: float
 
 
 def save_demonstrations(folder, demos: Demonstrations, terminated: torch.Tensor) -> Path:
-    """Write ``demos`` (``[N, T]``) as a replay-buffer folder (module docstring); atomic (a temporary
-    folder renamed into place)."""
-    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+    """Write ``demos`` (``[N, T]``) as a ``transitions/`` folder (module docstring) with
+    :func:`hcgl_torchrl.io.transitions.write_transitions`: checksummed, atomic."""
+    from hcgl_torchrl.io.transitions import write_transitions
 
     m = demos.mask
     N, T = m.shape
@@ -49,17 +47,7 @@ def save_demonstrations(folder, demos: Demonstrations, terminated: torch.Tensor)
                      "terminated": (last & terminated.reshape(N, 1))[m].unsqueeze(-1)}}
     if demos.params is not None:
         data["theta"] = demos.params.unsqueeze(1).expand(N, T, -1)[m]
-    flat = TensorDict(data, batch_size=[int(m.sum())])
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(flat.numel()))
-    rb.extend(flat)
-    out = Path(folder)
-    tmp = out.parent / f".{out.name}.tmp"
-    shutil.rmtree(tmp, ignore_errors=True)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    rb.dumps(tmp)
-    shutil.rmtree(out, ignore_errors=True)
-    os.replace(tmp, out)
-    return out
+    return write_transitions(folder, TensorDict(data, batch_size=[int(m.sum())]))
 
 
 def fix_malloc_threshold(nbytes: int = 1 << 17) -> bool:
