@@ -59,6 +59,23 @@ def _action_std(model, demos, theta, given):
     return max(std, 1e-6)
 
 
+def _policy_hint(args, model, theta) -> str:
+    """What to change when the experts' parameters do not spread over every dimension: the
+    parameters that never vary and, when they are exactly the off-diagonal gains of ``--policy
+    linear`` on raw states, the model that fits (``--policy diagonal``)."""
+    spread = theta.std(0)
+    fixed = (spread <= 1e-6 * spread.max().clamp_min(1e-300)).nonzero().flatten().tolist()
+    if not fixed:
+        return "; with the CLI: --pca K keeps K principal components (a number < 1: that share of the variance)"
+    hint = f"; the parameters {fixed} of --policy {args.policy} (theta = vec(W), W [features, actions]) never vary"
+    U = model.action_dim
+    if args.policy == "linear" and args.policy_features is None and model.n_features == U:
+        off = sorted(set(range(model.n_params)) - {f * U + f for f in range(U)})
+        if fixed == off:
+            return f"{hint}: they are the off-diagonal gains (each action reads only its own state), use --policy diagonal"
+    return f"{hint}: drop them with --pca K (K = the parameters that vary) or fewer --policy-features"
+
+
 def recover(args) -> dict:
     """Everything except writing: returns the report dict (raises on bad input)."""
     from .features import feature_returns
@@ -117,7 +134,10 @@ def recover(args) -> dict:
             theta = z
             info.update(pca_components=pca.n_kept, pca_explained=pca.explained)
         else:
-            mean, cov = fit_gaussian(theta)
+            try:
+                mean, cov = fit_gaussian(theta)
+            except DemonstrationError as err:
+                raise DemonstrationError(f"{err}{_policy_hint(args, model, theta)}") from None
         M, H = some_irl_terms(theta, Phi, mean, cov, args.baseline, hessian=True)
         if args.method == "em_irl":
             est = em_irl(theta, Phi, mean, cov, args.beta, args.constant_tol, args.unseen_tol)

@@ -63,7 +63,7 @@ def fit_gaussian(theta: torch.Tensor, min_var: float = 0.0):
         raise DemonstrationError(
             f"{N} trajectories for {P} policy parameters: estimating the experts' distribution needs more "
             f"trajectories than parameters (N > P); record more trajectories, use fewer policy features, or "
-            f"project the parameters with PCA (irl.pca)")
+            f"project the parameters with PCA (irl.phase1.PCA)")
     mu = theta.mean(-2)
     z = theta - mu.unsqueeze(-2)
     cov = z.transpose(-1, -2) @ z / N
@@ -74,5 +74,5 @@ def fit_gaussian(theta: torch.Tensor, min_var: float = 0.0):
         raise DemonstrationError(
             f"the {N} estimated parameter vectors span fewer than {P} dimensions (the experts' covariance is "
             f"singular): some policy parameters never vary across experts; project with PCA "
-            f"(irl.pca.n_components) or drop those policy features")
+            f"(irl.phase1.PCA) or drop those policy features")
     return mu, cov

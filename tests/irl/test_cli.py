@@ -99,3 +99,13 @@ def test_nls_features_on_nls_data(tmp_path):
     assert cli.main(args) == 0
     rep = json.loads((tmp_path / "o" / "reward.json").read_text())["reward"]
     assert len(rep["omega"]) == 25 and rep["curvature"] <= -0.025 * (1 - 1e-6) and rep["dropped_constant"]
+
+
+def test_deterministic_diagonal_experts_under_the_linear_model_name_the_diagonal_model(lqr_buffer, tmp_path, capsys):
+    """The LQR experts' gains are diagonal (u_k = theta_k x_k), so under --policy linear the fitted
+    off-diagonal entries of W (theta indices 1 and 2 of vec(W), W [2, 2]) are 0 for every expert and
+    the experts' covariance is singular: the error names those parameters and --policy diagonal."""
+    args = [a for a in _args(lqr_buffer, tmp_path / "out") if a != "diagonal"]
+    args[args.index("--policy") + 1:args.index("--policy") + 1] = ["linear"]
+    _fails(args, capsys, "the parameters [1, 2] of --policy linear", tmp_path / "out")
+    assert cli.main(args) == 2 and "use --policy diagonal" in capsys.readouterr().err
