@@ -1,9 +1,11 @@
 """Recover reward weights from your own demonstrations.
 
     python -m irl.cli --data outputs/<name>/<run>/transitions --features conf/irl/features/nls_rbf.yaml \\
-        --gamma 0.95 [--method some_irl_hessian] [--phase1 map] [--pca 0.99] [--out DIR]
+        [--gamma 0.95] [--method some_irl_hessian] [--phase1 map] [--pca 0.99] [--out DIR]
 
-``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``); ``--features`` a
+``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``); ``--gamma``, the
+discount of the feature returns, defaults to the ``gamma`` of the run's ``summary.json`` beside it
+(written by ``train.py`` and by ``irl.experiments.generate``); ``--features`` a
 YAML file that Hydra instantiates into a reward-feature module (``irl.StateFeatures`` around any
 ``hcgl_torchrl.features`` module, ``irl.experiments.lqr.LQRFeatures``, or your own ``phi(x, u, x')`` module).  The
 experts' policy model is linear-Gaussian, ``u = W' f(x)`` (``--policy linear``, ``f`` = identity or
@@ -59,6 +61,24 @@ def _action_std(model, demos, theta, given):
     return max(std, 1e-6)
 
 
+def _gamma(args) -> float:
+    """``--gamma``, or the ``gamma`` of ``summary.json`` in the run folder above ``--data``."""
+    gamma, where = args.gamma, "--gamma"
+    if gamma is None:
+        summary = Path(args.data).parent / "summary.json"
+        where = str(summary)
+        try:
+            gamma = json.loads(summary.read_text()).get("gamma")
+        except (OSError, ValueError, AttributeError):
+            gamma = None
+        if gamma is None:
+            raise DemonstrationError(f"give --gamma (the discount of the feature returns): {summary} does not hold "
+                                     f"the run's gamma (train.py and irl.experiments.generate write it)")
+    if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < float(gamma) <= 1.0:
+        raise DemonstrationError(f"{where}: gamma must be a number in (0, 1], got {gamma!r}")
+    return float(gamma)
+
+
 def _policy_hint(args, model, theta) -> str:
     """What to change when the experts' parameters do not spread over every dimension: the
     parameters that never vary and, when they are exactly the off-diagonal gains of ``--policy
@@ -88,6 +108,7 @@ def recover(args) -> dict:
             "next_observation": _key(args.next_obs_key)}
     demos = Demonstrations.from_buffer(args.data, keys)
     features = _load_module(args.features, "features")
+    args.gamma = _gamma(args)
     Phi = feature_returns(demos, features, args.gamma)
     if args.policy == "diagonal":
         if demos.obs_dim != demos.action_dim:
@@ -158,7 +179,8 @@ def _parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True, help="replay-buffer folder (the transitions/ of a train.py run)")
     p.add_argument("--features", required=True, help="YAML of the reward-feature module (Hydra _target_)")
-    p.add_argument("--gamma", type=float, required=True, help="discount of the feature returns")
+    p.add_argument("--gamma", type=float, default=None,
+                   help="discount of the feature returns (default: the gamma of <data>/../summary.json)")
     p.add_argument("--method", choices=METHODS, default="some_irl")
     p.add_argument("--phase1", choices=("mle", "map"), default="mle")
     p.add_argument("--policy", choices=("linear", "diagonal"), default="linear")

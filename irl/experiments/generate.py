@@ -16,6 +16,7 @@ the gate, out of the field or after ``--horizon`` steps, and are saved by
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 
@@ -73,8 +74,30 @@ def main(argv=None) -> int:
 
     td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std)
     path = save_transitions(Path(a.out) / "transitions", [td])
+    _summary(a, _env_gamma(a.env, a.dim))
     print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}")
     return 0
+
+
+def _env_gamma(name: str, dim: int) -> float:
+    """The discount of the environment the experts of :func:`expert_rollouts` act in."""
+    if name == "nls":
+        from envs.nls import NLSEnv
+
+        return float(NLSEnv([1]).gamma)
+    from envs.lqr import LQREnv
+
+    return float(LQREnv([1], dim=dim).gamma)
+
+
+def _summary(a, gamma: float) -> None:
+    """``<out>/summary.json``: what was generated and its discount (``irl.cli`` reads ``gamma`` from it)."""
+    from pathlib import Path
+
+    from hcgl_torchrl.io.files import atomic_write_text
+
+    info = {"name": f"{a.env}_demonstrations", "gamma": gamma, "n_trajectories": a.n, "seed": a.seed}
+    atomic_write_text(Path(a.out) / "summary.json", json.dumps(info, indent=1) + "\n")
 
 
 def _ship(a) -> int:
@@ -102,6 +125,7 @@ def _ship(a) -> int:
     demos, term, _ = expert_demonstrations(theta, pf, a.horizon, 0.99)
     path = save_demonstrations(Path(a.out) / "transitions", demos, term)
     torch.save(theta_R, Path(a.out) / "theta_R.pt")
+    _summary(a, 0.99)
     print(f"saved {a.n} ship expert trajectories ({int(demos.lengths.sum())} steps) to {path}; theta_R to "
           f"{Path(a.out) / 'theta_R.pt'}")
     return 0

@@ -109,3 +109,23 @@ def test_deterministic_diagonal_experts_under_the_linear_model_name_the_diagonal
     args[args.index("--policy") + 1:args.index("--policy") + 1] = ["linear"]
     _fails(args, capsys, "the parameters [1, 2] of --policy linear", tmp_path / "out")
     assert cli.main(args) == 2 and "use --policy diagonal" in capsys.readouterr().err
+
+
+def test_gamma_comes_from_the_run_summary_when_not_given(tmp_path, capsys):
+    """irl.experiments.generate writes summary.json with the LQR env's gamma (0.9, envs/lqr.py); the
+    CLI without --gamma uses it and recovers the weights the experts were built for (0.3, 0.7); with
+    no summary.json (or a gamma outside (0, 1]) it asks for --gamma and writes nothing."""
+    from irl.experiments import generate
+
+    assert generate.main(["lqr", "--n", "120", "--out", str(tmp_path / "run")]) == 0
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["gamma"] == 0.9
+    args = [a for a in _args(tmp_path / "run" / "transitions", tmp_path / "out") if a not in ("--gamma", "0.9")]
+    assert cli.main(args) == 0
+    rep = json.loads((tmp_path / "out" / "reward.json").read_text())
+    assert rep["gamma"] == 0.9
+    assert float((torch.tensor(rep["reward"]["omega"]) - torch.tensor([0.3, 0.7])).norm()) < 0.05
+    capsys.readouterr()
+    (tmp_path / "run" / "summary.json").write_text('{"gamma": 1.5}')
+    _fails(args[:-1] + [str(tmp_path / "bad")], capsys, "gamma must be a number in (0, 1], got 1.5", tmp_path / "bad")
+    (tmp_path / "run" / "summary.json").unlink()
+    _fails(args[:-1] + [str(tmp_path / "none")], capsys, "give --gamma", tmp_path / "none")
