@@ -217,9 +217,22 @@ def _print(report: dict) -> None:
               + f"; curvature g'Hg = {r['curvature']:.4g}")
 
 
+def quiet_torchrl() -> None:
+    """TorchRL logs an INFO line per storage it builds; a command-line tool prints only its own
+    lines (a user's ``RL_LOGGING_LEVEL`` still wins)."""
+    import importlib
+    import logging
+    import os
+
+    importlib.import_module("torchrl")    # its import sets the logger's level: set ours after it
+    if "RL_LOGGING_LEVEL" not in os.environ:
+        logging.getLogger("torchrl").setLevel(logging.WARNING)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     torch.set_num_threads(1)
+    quiet_torchrl()
     try:
         report = recover(args)
     except (DemonstrationError, IRLSolverError, ValueError) as err:

@@ -66,6 +66,9 @@ def main(argv=None) -> int:
     p.add_argument("--iterations", type=int, default=80, help="ship: REINFORCE iterations for theta_R")
     p.add_argument("--theta", default=None, help="ship: file with theta_R (skips REINFORCE)")
     a = p.parse_args(argv)
+    from ..cli import quiet_torchrl
+
+    quiet_torchrl()
     if a.env == "ship":
         return _ship(a)
     from pathlib import Path

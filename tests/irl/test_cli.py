@@ -129,3 +129,22 @@ def test_gamma_comes_from_the_run_summary_when_not_given(tmp_path, capsys):
     _fails(args[:-1] + [str(tmp_path / "bad")], capsys, "gamma must be a number in (0, 1], got 1.5", tmp_path / "bad")
     (tmp_path / "run" / "summary.json").unlink()
     _fails(args[:-1] + [str(tmp_path / "none")], capsys, "give --gamma", tmp_path / "none")
+
+
+def test_the_cli_silences_torchrls_info_lines_unless_the_user_sets_their_level(monkeypatch):
+    """TorchRL logs one INFO line per storage; the CLI raises the 'torchrl' logger to WARNING, and
+    leaves it alone when RL_LOGGING_LEVEL is set."""
+    import logging
+
+    log = logging.getLogger("torchrl")
+    before = log.level
+    try:
+        monkeypatch.setenv("RL_LOGGING_LEVEL", "INFO")
+        log.setLevel(logging.INFO)
+        cli.quiet_torchrl()
+        assert log.isEnabledFor(logging.INFO)                      # the user asked for INFO: kept
+        monkeypatch.delenv("RL_LOGGING_LEVEL")
+        cli.quiet_torchrl()
+        assert not log.isEnabledFor(logging.INFO) and log.isEnabledFor(logging.WARNING)
+    finally:
+        log.setLevel(before)
