@@ -23,17 +23,31 @@ import sys
 import torch
 from tensordict.nn import TensorDictModule
 
-__all__ = ["expert_rollouts", "main"]
+__all__ = ["expert_rollouts", "main", "DEFAULT_OMEGA", "DEFAULT_SPREAD"]
 
 
-def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_std: float = 0.0):
-    """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout."""
+DEFAULT_OMEGA = {2: [0.3, 0.7], 3: [0.2, 0.7, 0.1]}
+DEFAULT_SPREAD = {"lqr": 1e-3, "nls": 0.1}
+
+
+def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_std: float = 0.0,
+                    omega=None, spread: float | None = None):
+    """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout.
+
+    The experts' parameters are ``theta_i ~ N(mu, spread I)``: on the LQR ``mu`` is the optimal
+    diagonal gain of the reward weights ``omega`` (default :data:`DEFAULT_OMEGA`, length ``dim``, on
+    the simplex), on NLS the thesis's mean; ``spread`` defaults to :data:`DEFAULT_SPREAD`."""
     g = torch.Generator().manual_seed(seed)
+    var = DEFAULT_SPREAD[env_name] if spread is None else float(spread)
+    if not var >= 0:
+        raise ValueError(f"expert_rollouts: spread (the experts' parameter variance) must be >= 0, got {spread!r}")
     if env_name == "nls":
         from envs.nls import NLSEnv
 
+        if omega is not None:
+            raise ValueError("expert_rollouts: omega sets the LQR experts' reward; the NLS experts have a fixed mean")
         env = NLSEnv([1, n], dtype=torch.float64, seed=seed + 1)
-        mu, var = torch.tensor([6.5178, -2.5994], dtype=torch.float64), 0.1
+        mu = torch.tensor([6.5178, -2.5994], dtype=torch.float64)
         theta = mu + math.sqrt(var) * torch.randn(n, 2, generator=g, dtype=torch.float64)
         act = lambda x: (theta * x).sum(-1, keepdim=True)  # noqa: E731
     else:
@@ -41,10 +55,13 @@ def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_s
 
         from .lqr import expert_gains
 
-        omega = {2: [0.3, 0.7], 3: [0.2, 0.7, 0.1]}[dim]
+        omega = DEFAULT_OMEGA[dim] if omega is None else [float(w) for w in omega]
+        if len(omega) != dim or min(omega) < 0 or abs(sum(omega) - 1.0) > 1e-9:
+            raise ValueError(f"expert_rollouts: omega must be {dim} non-negative weights summing to 1 (one per "
+                             f"LQR state), got {omega}")
         env = LQREnv([1, n], dim=dim, dtype=torch.float64, seed=seed + 1)
-        mu = expert_gains(dim, omega, 0.9)
-        theta = mu + math.sqrt(1e-3) * torch.randn(n, dim, generator=g, dtype=torch.float64)
+        mu = expert_gains(dim, omega, env.gamma)
+        theta = mu + math.sqrt(var) * torch.randn(n, dim, generator=g, dtype=torch.float64)
         act = lambda x: theta * x  # noqa: E731
     noisy = (lambda x: act(x) + action_std * torch.randn(x.shape[:-1] + act(x).shape[-1:], generator=g,
                                                        dtype=torch.float64)) if action_std > 0 else act
@@ -60,6 +77,10 @@ def main(argv=None) -> int:
     p.add_argument("--n", type=int, default=200, help="number of expert trajectories")
     p.add_argument("--dim", type=int, default=2, choices=(2, 3), help="LQR state dimension")
     p.add_argument("--action-std", type=float, default=0.0)
+    p.add_argument("--omega", type=float, nargs="+", default=None,
+                   help="lqr: the experts' reward weights omega*, --dim numbers summing to 1 (default 0.3 0.7 / 0.2 0.7 0.1)")
+    p.add_argument("--spread", type=float, default=None,
+                   help="lqr / nls: variance of the experts' parameters around their mean (default 1e-3 / 0.1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="run folder; the buffer goes to <out>/transitions")
     p.add_argument("--horizon", type=int, default=400, help="ship: episode cut")
@@ -69,13 +90,21 @@ def main(argv=None) -> int:
     from ..cli import quiet_torchrl
 
     quiet_torchrl()
+    if a.env == "ship" and (a.omega is not None or a.spread is not None):
+        print("error: --omega and --spread set the lqr / nls experts; the ship's are theta_R + N(0, 0.1 I) "
+              "(conf/irl/ship.yaml expert.var in the train.py experiment)", file=sys.stderr)
+        return 2
     if a.env == "ship":
         return _ship(a)
     from pathlib import Path
 
     from hcgl_torchrl.io.transitions import save_transitions
 
-    td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std)
+    try:
+        td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std, a.omega, a.spread)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     path = save_transitions(Path(a.out) / "transitions", [td])
     _summary(a, _env_gamma(a.env, a.dim))
     print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}")

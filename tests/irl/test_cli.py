@@ -148,3 +148,24 @@ def test_the_cli_silences_torchrls_info_lines_unless_the_user_sets_their_level(m
         assert not log.isEnabledFor(logging.INFO) and log.isEnabledFor(logging.WARNING)
     finally:
         log.setLevel(before)
+
+
+def test_generated_experts_follow_the_omega_given_on_the_command_line(tmp_path, capsys):
+    """``generate lqr --omega 0.6 0.4``: experts built for omega* = (0.6, 0.4) (the Riccati gains of
+    that reward); SOME-IRL recovers it. An omega of the wrong length or off the simplex, or --omega
+    for the ship, is a one-line error and writes nothing."""
+    from irl.experiments import generate
+
+    run = tmp_path / "run"
+    assert generate.main(["lqr", "--n", "120", "--omega", "0.6", "0.4", "--spread", "1e-3", "--out", str(run)]) == 0
+    args = [a for a in _args(run / "transitions", tmp_path / "out") if a not in ("--gamma", "0.9")]
+    assert cli.main(args) == 0
+    omega = torch.tensor(json.loads((tmp_path / "out" / "reward.json").read_text())["reward"]["omega"])
+    assert float((omega - torch.tensor([0.6, 0.4])).norm()) < 0.05
+    capsys.readouterr()
+    for bad, needle in ((["lqr", "--omega", "0.5", "0.3"], "summing to 1"),
+                        (["lqr", "--omega", "1.0"], "must be 2 non-negative weights"),
+                        (["ship", "--omega", "0.5", "0.5"], "--omega and --spread set the lqr / nls experts")):
+        assert generate.main([*bad, "--n", "5", "--out", str(tmp_path / "bad")]) == 2
+        assert needle in capsys.readouterr().err
+        assert not (tmp_path / "bad").exists()
