@@ -169,3 +169,37 @@ def test_generated_experts_follow_the_omega_given_on_the_command_line(tmp_path, 
         assert generate.main([*bad, "--n", "5", "--out", str(tmp_path / "bad")]) == 2
         assert needle in capsys.readouterr().err
         assert not (tmp_path / "bad").exists()
+
+
+def test_every_shipped_experiment_has_a_features_file():
+    """conf/irl/features/ holds the reward features of each IRL experiment: the ship file gives the
+    tiles of +exp=irl_ship (one active tile, the one of (x, y): tile (i, j) of the 7.5 m grid), the
+    LQR files one feature per state dimension."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    from irl.experiments.ship_rl import make_env, reward_features
+
+    conf = Path(__file__).resolve().parents[2] / "conf" / "irl" / "features"
+    assert {p.name for p in conf.glob("*.yaml")} >= {"lqr2.yaml", "lqr3.yaml", "nls_rbf.yaml", "ship_tiles.yaml"}
+    ship = instantiate(OmegaConf.load(conf / "ship_tiles.yaml"))
+    x = torch.tensor([[3.0, 3.0, 0.1, 0.0], [149.0, 0.5, -1.0, 0.2], [40.0, 100.0, 0.0, 0.0]], dtype=torch.float64)
+    phi = ship(x, None, None)
+    assert phi.shape == (3, 400) and torch.equal(phi.sum(-1), torch.ones(3, dtype=phi.dtype))
+    assert phi[0, 0] == 1                                         # (3, 3) lies in the corner tile (0, 0)
+    assert torch.equal(phi, reward_features(make_env())(x).to(phi.dtype))
+    for k in (2, 3):
+        assert instantiate(OmegaConf.load(conf / f"lqr{k}.yaml")).n_features == k
+
+
+def test_three_dimensional_lqr_weights_recovered_from_its_features_file(tmp_path):
+    """generate lqr --dim 3 builds experts for omega* = (0.2, 0.7, 0.1); the CLI with lqr3.yaml and no
+    --gamma (read from summary.json) recovers it."""
+    from irl.experiments import generate
+
+    assert generate.main(["lqr", "--dim", "3", "--n", "150", "--out", str(tmp_path / "run")]) == 0
+    args = ["--data", str(tmp_path / "run" / "transitions"), "--policy", "diagonal", "--out", str(tmp_path / "out"),
+            "--features", str(Path(__file__).resolve().parents[2] / "conf" / "irl" / "features" / "lqr3.yaml")]
+    assert cli.main(args) == 0
+    omega = torch.tensor(json.loads((tmp_path / "out" / "reward.json").read_text())["reward"]["omega"])
+    assert float((omega - torch.tensor([0.2, 0.7, 0.1])).norm()) < 0.05, omega
