@@ -16,7 +16,9 @@ import torch
 from ..errors import DemonstrationError
 from ..models import action_precision
 
-__all__ = ["normal_equations", "mle_params", "fit_gaussian"]
+__all__ = ["SINGULAR", "normal_equations", "rank_deficient", "mle_params", "fit_gaussian"]
+
+SINGULAR = ("raise", "pinv")
 
 
 def normal_equations(model, demos, action_std=1.0):
@@ -33,23 +35,37 @@ def normal_equations(model, demos, action_std=1.0):
     return A, b, c
 
 
-def mle_params(model, demos, action_std=1.0, rank_tol: float = 1e-10) -> torch.Tensor:
+def rank_deficient(A: torch.Tensor, rank_tol: float = 1e-10) -> torch.Tensor:
+    """``[..., N]`` bool: the trajectories whose ``A_i`` has an eigenvalue at most ``rank_tol`` times
+    its largest (their steps do not determine every parameter)."""
+    ev = torch.linalg.eigvalsh(A)                                                    # ascending
+    return ev[..., 0] <= rank_tol * ev[..., -1].clamp_min(torch.finfo(ev.dtype).tiny)
+
+
+def mle_params(model, demos, action_std=1.0, rank_tol: float = 1e-10, singular: str = "raise") -> torch.Tensor:
     """``theta_i`` for every trajectory, ``[..., N, P]`` (the MLE does not depend on a scalar std).
 
     A trajectory whose steps do not determine all ``P`` parameters (``A_i`` singular: too few or
-    collinear states) raises a :class:`~irl.errors.DemonstrationError` naming it."""
+    collinear states, e.g. a polynomial policy model on geometrically decaying LQR states) raises a
+    :class:`~irl.errors.DemonstrationError` naming it with ``singular="raise"``.  With
+    ``singular="pinv"`` every trajectory gets the minimum-norm maximiser ``A_i^+ b_i`` instead
+    (eigenvalues below ``rank_tol`` times the largest count as zero, so a well-posed ``A_i`` gives its
+    ``A_i^-1 b_i``): the least-squares answer of a solver that does not stop on a singular system."""
+    if singular not in SINGULAR:
+        raise ValueError(f"mle_params: singular must be one of {SINGULAR}, got {singular!r}")
     A, b, _ = normal_equations(model, demos, action_std)
-    ev = torch.linalg.eigvalsh(A)                                                    # ascending
-    bad = ev[..., 0] <= rank_tol * ev[..., -1].clamp_min(torch.finfo(ev.dtype).tiny)
+    if singular == "pinv":
+        return (torch.linalg.pinv(A, rtol=rank_tol, hermitian=True) @ b.unsqueeze(-1)).squeeze(-1)
+    bad = rank_deficient(A, rank_tol)
     if bool(bad.any()):
         j = int(bad.reshape(-1).nonzero()[0, 0])
-        e = ev.reshape(-1, ev.shape[-1])[j]
+        e = torch.linalg.eigvalsh(A.reshape(-1, *A.shape[-2:])[j])
         rank = int((e > rank_tol * e[-1]).sum())
         raise DemonstrationError(
             f"trajectory {j % bad.shape[-1]} of {demos.source}: its {int(demos.lengths.reshape(-1)[j])} steps do "
             f"not determine the {model.n_params} policy parameters (the state features are collinear: rank "
-            f"{rank} < {model.n_params}); use fewer policy features, longer trajectories, or MAP (the prior makes "
-            f"the fit well posed)")
+            f"{rank} < {model.n_params}); use fewer policy features, longer trajectories, MAP (the prior makes "
+            f"the fit well posed), or the minimum-norm fit mle_params(..., singular='pinv')")
     L = torch.linalg.cholesky(A)
     return torch.cholesky_solve(b.unsqueeze(-1), L).squeeze(-1)
 

@@ -74,3 +74,34 @@ def test_map_works_where_the_mle_cannot_and_batches():
     r1 = map_params(DiagonalGainModel(2), Demonstrations(2 * d2.observation, d2.action, d2.observation), 0.2)
     torch.testing.assert_close(rb.theta[1], r1.theta, rtol=1e-6, atol=1e-9)
     assert math.isfinite(float(fit_gaussian(rb.theta[0])[1].sum()))
+
+
+def test_one_dimensional_mode_matches_a_generic_optimiser():
+    """1-D hand case: the Normal-Wishart log posterior of eq. 5.1 written from the densities (Gaussian
+    actions, theta_i ~ N(mu, 1/lam), mu ~ N(mu0, 1/(kappa lam)), lam ~ Gamma(nu0/2, rate (nu0 - 1) c0 / 2),
+    the 1-D Wishart with W0^-1 = (nu0 - P) c0) and maximised by BFGS over (theta_1..3, mu, log lam):
+    Algorithm 2's coordinate ascent reaches the same mode."""
+    import numpy as np
+    from scipy.optimize import minimize
+
+    x = torch.tensor([[1.0, 0.5, 0.2], [0.3, 0.2, 0.1], [2.0, -1.0, 0.5]], dtype=torch.float64).unsqueeze(-1)
+    u = torch.tensor([[-0.6, -0.2, -0.15], [-0.1, -0.12, 0.0], [-1.1, 0.4, -0.3]], dtype=torch.float64).unsqueeze(-1)
+    s, mu0, kappa, nu0, c0 = 0.3, -0.2, 2.0, 4.0, 0.05
+    r = map_params(DiagonalGainModel(1), Demonstrations(x, u, x), s, NormalWishartPrior(mu0, kappa, nu0, c0),
+                   max_iter=5000, tol=1e-15)
+    X, U = x[..., 0].numpy(), u[..., 0].numpy()
+
+    def neg(v):
+        th, mu, lam = v[:3], v[3], np.exp(v[4])
+        lik = -0.5 * (((U - th[:, None] * X) / s) ** 2).sum()
+        lp_th = 1.5 * np.log(lam) - 0.5 * lam * ((th - mu) ** 2).sum()
+        lp_mu = 0.5 * np.log(lam) - 0.5 * kappa * lam * (mu - mu0) ** 2
+        lp_lam = (nu0 / 2 - 1) * np.log(lam) - 0.5 * (nu0 - 1) * c0 * lam
+        return -(lik + lp_th + lp_mu + lp_lam)
+
+    best = minimize(neg, np.array([0.0, 0.0, 0.0, 0.0, 0.0]), method="BFGS", options={"gtol": 1e-11})
+    np.testing.assert_allclose(r.theta[:, 0].numpy(), best.x[:3], rtol=0, atol=1e-6)
+    assert abs(float(r.mean[0]) - best.x[3]) < 1e-6
+    assert abs(float(r.cov[0, 0]) - np.exp(-best.x[4])) < 1e-6 * np.exp(-best.x[4]) + 1e-9
+    mle = (X * U).sum(1) / (X * X).sum(1)                 # the case is not vacuous: the prior shrinks each theta_i
+    assert np.abs(r.theta[:, 0].numpy() - mle).min() > 0.05

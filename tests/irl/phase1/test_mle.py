@@ -46,3 +46,23 @@ def test_gaussian_fit_and_too_few_trajectories():
         fit_gaussian(theta[:3])
     with pytest.raises(DemonstrationError, match="covariance is singular"):
         fit_gaussian(torch.cat([theta, theta[:, :1]], 1))
+
+
+def test_minimum_norm_fit_of_collinear_trajectories():
+    """x1 == x2 at every step and u = 3 x1: the MLE is any W with W1 + W2 = 3; the minimum-norm one is
+    [1.5, 1.5] (closed form).  The well-posed trajectory keeps its exact MLE."""
+    g = torch.Generator().manual_seed(2)
+    x = torch.linspace(0.5, 2.0, 6, dtype=torch.float64).reshape(1, 6, 1).expand(2, 6, 2).clone()
+    x[0] = torch.randn(6, 2, generator=g, dtype=torch.float64)
+    W0 = torch.tensor([0.7, -1.2], dtype=torch.float64)
+    u = torch.stack([x[0] @ W0, 3.0 * x[1, :, 0]]).unsqueeze(-1)
+    d = Demonstrations(x, u, x)
+    model = LinearFeatureModel(1, in_dim=2)
+    from irl.phase1 import normal_equations, rank_deficient
+
+    assert rank_deficient(normal_equations(model, d)[0]).tolist() == [False, True]
+    theta = mle_params(model, d, singular="pinv")
+    torch.testing.assert_close(theta[0], W0, rtol=0, atol=1e-12)
+    torch.testing.assert_close(theta[1], torch.tensor([1.5, 1.5], dtype=torch.float64), rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="singular must be one of"):
+        mle_params(model, d, singular="lstsq")
