@@ -23,6 +23,10 @@ def check_irl_config(c: dict) -> None:
         from .ship import check_ship_config
 
         return check_ship_config(c)
+    if isinstance(c, dict) and c.get("experiment") == "unknown_policy":
+        from .unknown_policy import check_unknown_policy_config
+
+        return check_unknown_policy_config(c)
     return _check_lqr_nls(c)
 
 __all__ = ["run", "report", "check_irl_config"]
@@ -49,6 +53,8 @@ def run(cfg, run_dir, log=print) -> dict:
     else:
         if c["experiment"] == "lqr":
             from .lqr import run_lqr as runner
+        elif c["experiment"] == "unknown_policy":
+            from .unknown_policy import run_unknown_policy as runner
         else:
             from .nls import run_nls as runner
         results, figures = runner(c, seed, log)
@@ -72,6 +78,10 @@ def report(summary: dict) -> str:
     """A plain-text table of the mean error per method and count."""
     lines = [f"{summary['name']}: {summary['repetitions']} repetitions per count, {summary['wall_s']:.1f} s"]
     counts = summary["counts"]
+    if summary["experiment"] == "unknown_policy":
+        from .unknown_policy import report_lines
+
+        return "\n".join(lines + report_lines(summary))
     if summary["experiment"] == "lqr":
         tables = [(f"{tag} ||omega - omega*||", p["mean_error"]) for tag, p in summary["results"]["problems"].items()]
     else:

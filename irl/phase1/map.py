@@ -80,12 +80,13 @@ def _log_posterior(theta, mu, prec, A, b, c, mu0, kappa, nu0, W0inv):
 
 
 def map_params(model, demos, action_std, prior: NormalWishartPrior | None = None, max_iter: int = 200,
-               tol: float = 1e-10) -> MAPResult:
+               tol: float = 1e-10, *, terms=None) -> MAPResult:
     """Algorithm 2 for every trajectory of ``demos`` (leading batch dimensions are independent
     problems).  ``action_std``: the experts' action noise assumed by the likelihood (scalar,
-    ``[d_u]`` or a covariance); a noiseless expert has no MAP (the likelihood is degenerate)."""
+    ``[d_u]`` or a covariance); a noiseless expert has no MAP (the likelihood is degenerate).  ``terms``:
+    the ``normal_equations(model, demos, action_std)`` already computed, if any."""
     prior = prior or NormalWishartPrior()
-    A, b, c = normal_equations(model, demos, action_std)
+    A, b, c = normal_equations(model, demos, action_std) if terms is None else terms
     N, P = A.shape[-3], A.shape[-1]
     mu0, kappa, nu0, C0 = prior.resolved(P)
     if N + nu0 - P <= 0:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import torch
 
 from ..errors import DemonstrationError
-from ..models import action_precision
+from ..models import LinearFeatureModel, action_precision
 
 __all__ = ["SINGULAR", "normal_equations", "rank_deficient", "mle_params", "fit_gaussian"]
 
@@ -24,14 +24,26 @@ SINGULAR = ("raise", "pinv")
 def normal_equations(model, demos, action_std=1.0):
     """``(A [..., N, P, P], b [..., N, P], c [..., N])`` summed over each trajectory's valid steps
     (``c = sum_t u' Sigma^-1 u``, for log likelihoods).  ``action_std``: scalar, ``[d_u]`` or a
-    covariance ``[d_u, d_u]``."""
+    covariance ``[d_u, d_u]``.
+
+    For a :class:`~irl.models.LinearFeatureModel` (``Psi_t = f_t' (x) I``, ``theta`` index
+    ``f * d_u + k``) the sums factor as ``A = (sum_t f_t f_t') (x) Sigma^-1`` and
+    ``b = vec(sum_t f_t (Sigma^-1 u_t)')``, which never builds the ``[..., T, d_u, P]`` design tensor
+    (``d_u^2`` times fewer products: what makes rich polynomial policy models cheap)."""
     model.check(demos)
-    psi = model.design(demos.observation) * demos.mask[..., None, None]            # [..., N, T, U, P]
     prec = action_precision(action_std, model.action_dim)
     u = demos.action * demos.mask.unsqueeze(-1)
+    c = torch.einsum("...tu,uv,...tv->...", u, prec, u)
+    if isinstance(model, LinearFeatureModel):
+        f = model.phi(demos.observation) * demos.mask.unsqueeze(-1)                   # [..., N, T, F]
+        FF = f.transpose(-1, -2) @ f
+        lead, P = FF.shape[:-2], model.n_params
+        A = torch.einsum("...fg,uv->...fugv", FF, prec).reshape(*lead, P, P)
+        b = (f.transpose(-1, -2) @ (u @ prec)).reshape(*lead, P)
+        return A, b, c
+    psi = model.design(demos.observation) * demos.mask[..., None, None]            # [..., N, T, U, P]
     A = torch.einsum("...tup,uv,...tvq->...pq", psi, prec, psi)
     b = torch.einsum("...tup,uv,...tv->...p", psi, prec, u)
-    c = torch.einsum("...tu,uv,...tv->...", u, prec, u)
     return A, b, c
 
 
@@ -42,7 +54,8 @@ def rank_deficient(A: torch.Tensor, rank_tol: float = 1e-10) -> torch.Tensor:
     return ev[..., 0] <= rank_tol * ev[..., -1].clamp_min(torch.finfo(ev.dtype).tiny)
 
 
-def mle_params(model, demos, action_std=1.0, rank_tol: float = 1e-10, singular: str = "raise") -> torch.Tensor:
+def mle_params(model, demos, action_std=1.0, rank_tol: float = 1e-10, singular: str = "raise", *,
+               terms=None) -> torch.Tensor:
     """``theta_i`` for every trajectory, ``[..., N, P]`` (the MLE does not depend on a scalar std).
 
     A trajectory whose steps do not determine all ``P`` parameters (``A_i`` singular: too few or
@@ -50,10 +63,11 @@ def mle_params(model, demos, action_std=1.0, rank_tol: float = 1e-10, singular: 
     :class:`~irl.errors.DemonstrationError` naming it with ``singular="raise"``.  With
     ``singular="pinv"`` every trajectory gets the minimum-norm maximiser ``A_i^+ b_i`` instead
     (eigenvalues below ``rank_tol`` times the largest count as zero, so a well-posed ``A_i`` gives its
-    ``A_i^-1 b_i``): the least-squares answer of a solver that does not stop on a singular system."""
+    ``A_i^-1 b_i``): the least-squares answer of a solver that does not stop on a singular system.
+    ``terms``: the ``normal_equations(model, demos, action_std)`` already computed, if any."""
     if singular not in SINGULAR:
         raise ValueError(f"mle_params: singular must be one of {SINGULAR}, got {singular!r}")
-    A, b, _ = normal_equations(model, demos, action_std)
+    A, b, _ = normal_equations(model, demos, action_std) if terms is None else terms
     if singular == "pinv":
         return (torch.linalg.pinv(A, rtol=rank_tol, hermitian=True) @ b.unsqueeze(-1)).squeeze(-1)
     bad = rank_deficient(A, rank_tol)

@@ -17,11 +17,13 @@ TINY = {"irl_lqr": ["irl.counts=[10,20]", "irl.repetitions=2", "irl.dims=[2]"],
         "irl_nls": ["irl.counts=[20]", "irl.repetitions=2", "irl.imitator.n=[9,9]", "irl.imitator.rollouts=2"],
         "irl_ship": ["irl.counts=[10]", "irl.repetitions=1", "irl.horizon=40", "irl.expert.reinforce.iterations=2",
                      "irl.imitator.iterations=2", "irl.classifiers.iterations=5", "irl.rbf_variant.methods=[]",
-                     "irl.expert.policy_rbf=[2,2,2,1]"]}
+                     "irl.expert.policy_rbf=[2,2,2,1]"],
+        "irl_lqr_unknown_policy": ["irl.counts=[10,30]", "irl.repetitions=2", "irl.dims=[2]", "irl.policies=[0,1]"],
+        "irl_lqr_map_vs_mle": ["irl.counts=[10,30]", "irl.repetitions=2", "irl.dims=[2]"]}
 
 
 def test_the_irl_experiments_are_known():
-    assert IRL_EXPS == ["irl_lqr", "irl_nls", "irl_ship"]
+    assert IRL_EXPS == ["irl_lqr", "irl_lqr_map_vs_mle", "irl_lqr_unknown_policy", "irl_nls", "irl_ship"]
 
 
 @pytest.mark.parametrize("exp", IRL_EXPS)
@@ -43,6 +45,8 @@ def _means(s):
     r = s["results"]
     if s["experiment"] == "lqr":
         return [v for p in r["problems"].values() for m in p["mean_error"].values() for v in m]
+    if s["experiment"] == "unknown_policy":
+        return [v for p in r["problems"].values() for m in p["variants"].values() for v in m["mean_error"] if v is not None]
     return [v for m in r["mean_feature_error"].values() for v in m if v is not None]   # (a failed constraint: None)
 
 

@@ -66,3 +66,23 @@ def test_minimum_norm_fit_of_collinear_trajectories():
     torch.testing.assert_close(theta[1], torch.tensor([1.5, 1.5], dtype=torch.float64), rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="singular must be one of"):
         mle_params(model, d, singular="lstsq")
+
+
+def test_factored_normal_equations_equal_the_design_sums():
+    """The LinearFeatureModel shortcut (A = F'F (x) Sigma^-1) against the sums over the design tensor
+    Psi_t written out, with a full action covariance and a ragged mask."""
+    from irl.phase1 import normal_equations
+
+    g = torch.Generator().manual_seed(3)
+    model = LinearFeatureModel(2, features=PolynomialBasis.generate(2, in_dim=3))
+    x = torch.randn(2, 4, 7, 3, generator=g, dtype=torch.float64)
+    u = torch.randn(2, 4, 7, 2, generator=g, dtype=torch.float64)
+    mask = torch.ones(2, 4, 7, dtype=torch.bool)
+    mask[0, 1, 4:] = False
+    cov = torch.tensor([[0.5, 0.2], [0.2, 0.3]], dtype=torch.float64)
+    A, b, c = normal_equations(model, Demonstrations(x, u, x, mask=mask), cov)
+    psi = model.design(x) * mask[..., None, None]
+    prec, um = torch.linalg.inv(cov), u * mask.unsqueeze(-1)
+    torch.testing.assert_close(A, torch.einsum("...tup,uv,...tvq->...pq", psi, prec, psi), rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(b, torch.einsum("...tup,uv,...tv->...p", psi, prec, um), rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(c, torch.einsum("...tu,uv,...tv->...", um, prec, um), rtol=1e-12, atol=1e-12)
