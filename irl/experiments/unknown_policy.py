@@ -65,15 +65,16 @@ def variant_name(policy, method: str, pca) -> str:
 
 def phase1(model, demos, method: str, std: float, prior: NormalWishartPrior | None = None, singular: str = "pinv",
            rank_tol: float = 1e-10):
-    """``(theta [..., N, P], (mean, cov) or None, n_singular [...])``: the per-trajectory fits and, for
-    MAP, its distribution (for MLE the Gaussian is fitted later, on the unprojected parameters only);
-    ``n_singular`` counts the trajectories whose ``A_i`` is rank deficient."""
+    """``(theta [..., N, P], (mean, cov) or None, info)``: the per-trajectory fits and, for MAP, its
+    distribution (for MLE the Gaussian is fitted later, on the unprojected parameters only).  ``info``:
+    ``singular`` (how many trajectories have a rank-deficient ``A_i``), and for MAP ``iterations`` and
+    ``converged`` of Algorithm 2.  ``std = 0`` (noiseless experts) is MLE only."""
     terms = normal_equations(model, demos, std if std > 0 else 1.0)
-    n_singular = rank_deficient(terms[0], rank_tol).sum(-1)
+    info = {"singular": int(rank_deficient(terms[0], rank_tol).sum())}
     if method == "some_irl_mle":
-        return mle_params(model, demos, std if std > 0 else 1.0, rank_tol, singular, terms=terms), None, n_singular
+        return mle_params(model, demos, std if std > 0 else 1.0, rank_tol, singular, terms=terms), None, info
     res = map_params(model, demos, std, prior, terms=terms)
-    return res.theta, (res.mean, res.cov), n_singular
+    return res.theta, (res.mean, res.cov), {**info, "iterations": res.n_iter, "converged": res.converged}
 
 
 def _phase2(theta, Phi, dist, pca, whiten: bool, baseline: str, tol: dict) -> tuple[float, int]:
@@ -126,15 +127,19 @@ def _one_count(c: dict, dim: int, N: int, omega, mu, seed: int, timer: Timer) ->
                     parts.append(phase1(model, d, method, std, prior, c["singular"]))
                 theta = torch.cat([q[0] for q in parts])
                 dist = None if parts[0][1] is None else tuple(torch.cat([q[1][k] for q in parts]) for k in (0, 1))
-                fits[method] = (theta, dist, int(sum(int(q[2].sum()) for q in parts)))
-        diag = {"n_params": model.n_params, "singular_trajectories": next(iter(fits.values()))[2]}
+                info = {"singular": sum(q[2]["singular"] for q in parts)}
+                if method == "some_irl_map":
+                    info.update(iterations=max(q[2]["iterations"] for q in parts),
+                                converged=all(q[2]["converged"] for q in parts))
+                fits[method] = (theta, dist, info)
+        diag = {"n_params": model.n_params, "singular_trajectories": next(iter(fits.values()))[2]["singular"]}
         if policy == "diagonal":
             diag["theta_error"] = {m: float((f[0] - theta_true).norm(dim=-1).mean()) for m, f in fits.items()}
         if len(fits) == 2:   # how far MAP moves each theta_i from its MLE, relative to the MLE spread
             (tl, _, _), (tm, _, _) = fits["some_irl_mle"], fits["some_irl_map"]
             spread = (tl - tl.mean(-2, keepdim=True)).norm(dim=-1).mean()
             diag["map_shift"] = float((tm - tl).norm(dim=-1).mean() / spread)
-        for method, (theta, dist, _) in fits.items():
+        for method, (theta, dist, info) in fits.items():
             for pca in c["pca"]:
                 name = variant_name(policy, method, pca)
                 errs, kept = [], []
@@ -147,7 +152,9 @@ def _one_count(c: dict, dim: int, N: int, omega, mu, seed: int, timer: Timer) ->
                             kept.append(q)
                         except DemonstrationError:
                             errs.append(math.nan)
-                out[name] = {"errors": errs, "kept": kept, **diag}
+                out[name] = {"errors": errs, "kept": kept, **diag,
+                             **({"map_iterations": info["iterations"], "map_converged": info["converged"]}
+                                if method == "some_irl_map" else {})}
     return out
 
 
@@ -170,7 +177,7 @@ def run_unknown_policy(c: dict, seed: int, log=print):
                 e["error"][str(N)] = stats(v["errors"])
                 e["pca_kept"][str(N)] = (sum(v["kept"]) / len(v["kept"])) if v["kept"] else None
                 e["singular_trajectories"][str(N)] = v["singular_trajectories"]
-                for k in ("theta_error", "map_shift"):
+                for k in ("theta_error", "map_shift", "map_iterations", "map_converged"):
                     if k in v:
                         e.setdefault(k, {})[str(N)] = v[k]
             log(f"irl_unknown_policy {tag} N={N:<5d} " + "  ".join(

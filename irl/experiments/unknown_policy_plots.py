@@ -43,7 +43,10 @@ def error_panels(problems: dict, policies, method: str | None, pca, counts) -> b
         ax.set_title(f"{tag.upper()} LQR", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    what = "MLE vs MAP" if method is None else method.removeprefix("some_irl_").upper()
-    fig.suptitle(f"SOME-IRL, unknown policy model ({what}, {'no PCA' if pca is None else f'PCA {pca:g}'}; "
-                 f"thesis Fig. 5.7)", fontsize=10)
+    proj = "no PCA" if pca is None else f"PCA {pca:g}"
+    if method is None:
+        title = f"SOME-IRL, MLE (solid) vs MAP (dashed) phase 1 ({proj}; thesis §5.2.2)"
+    else:
+        title = f"SOME-IRL, unknown policy model ({method.removeprefix('some_irl_').upper()}, {proj}; thesis Fig. 5.7)"
+    fig.suptitle(title, fontsize=10)
     return _png(fig)

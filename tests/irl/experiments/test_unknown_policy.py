@@ -17,9 +17,9 @@ def test_degree_zero_fit_is_the_mean_action_and_degree_one_recovers_the_gains():
     theta = vec(W) row-major)."""
     theta = torch.tensor([[-0.5, -0.6], [-0.45, -0.7], [-0.52, -0.61]], dtype=torch.float64)
     d = Demonstrations.from_tensordict(lqr_rollout(theta, start="uniform")[0])
-    th0, dist, bad = phase1(policy_model(0, 2), d, "some_irl_mle", 0.0)
+    th0, dist, info = phase1(policy_model(0, 2), d, "some_irl_mle", 0.0)
     torch.testing.assert_close(th0, d.action.mean(-2), rtol=0, atol=1e-12)
-    assert dist is None and int(bad.sum()) == 0
+    assert dist is None and info == {"singular": 0}
     th1, _, _ = phase1(policy_model(1, 2), d, "some_irl_mle", 0.0)
     W = torch.zeros(3, 3, 2, dtype=torch.float64)
     W[:, 1, 0], W[:, 2, 1] = theta[:, 0], theta[:, 1]
@@ -54,6 +54,7 @@ def test_map_against_mle_reports_the_shrinkage(tmp_path):
     v = s["results"]["problems"]["2d"]["variants"]
     assert set(v) == {"diagonal_mle_none", "diagonal_map_none"}
     assert 0 < v["diagonal_map_none"]["map_shift"]["12"] < 0.01
+    assert v["diagonal_map_none"]["map_converged"]["12"] and "map_iterations" not in v["diagonal_mle_none"]
     assert (tmp_path / "irl_unknown_policy_mle_vs_map.png").is_file()
 
 
