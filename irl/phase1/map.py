@@ -10,6 +10,14 @@ log posterior (eq. 5.1) is multi-convex; each block has a closed-form maximiser:
 * ``Lambda^-1 = (W_0^-1 + S + kappa_0 (mu - mu_0)(mu - mu_0)') / (N + nu_0 - P)`` with
   ``S = sum_i (theta_i - mu)(theta_i - mu)'`` (Wishart MAP precision given the mean).
 
+The first two are taken together, as one exact maximisation over ``(theta, mu)`` given ``Lambda``:
+substituting ``theta_i`` into the mean's equation gives
+``(kappa_0 I + sum_i B_i A_i) mu = kappa_0 mu_0 + sum_i B_i b_i`` with ``B_i = (A_i + Lambda)^-1``.
+Alternating ``theta_i`` and ``mu`` separately (Algorithm 2 read literally) closes only a fraction
+of about ``A_i / Lambda`` of the gap to the mode per iteration; when the prior precision outweighs
+each trajectory's information (noisy or weakly excited experts) that is thousands of iterations,
+and a capped run returns parameters far from the mode.  The joint step needs a handful.
+
 Iterations start from the prior's mode and stop when the log posterior rises by less than
 ``tol * max(1, |log posterior|)``; it never decreases (block coordinate ascent).
 
@@ -95,13 +103,17 @@ def map_params(model, demos, action_std, prior: NormalWishartPrior | None = None
     batch = A.shape[:-3]
     mu = mu0.expand(*batch, P).clone()
     cov = C0.expand(*batch, P, P).clone()
+    eye = torch.eye(P, dtype=A.dtype)
     history, prev, converged, it = [], None, False, 0
     for it in range(1, max_iter + 1):
-        prec = torch.linalg.inv(cov)
-        L = torch.linalg.cholesky(A + prec.unsqueeze(-3))
-        theta = torch.cholesky_solve((b + (prec @ mu.unsqueeze(-1)).squeeze(-1).unsqueeze(-2)).unsqueeze(-1),
-                                     L).squeeze(-1)
-        mu = (kappa * mu0 + theta.sum(-2)) / (kappa + N)
+        # (theta, mu) given Lambda, jointly: B_i = (A_i + Lambda)^-1, (kappa I + sum_i B_i A_i) mu =
+        # kappa mu_0 + sum_i B_i b_i, then theta_i = B_i (b_i + Lambda mu) = B_i b_i + (I - B_i A_i) mu
+        L = torch.linalg.cholesky(A + torch.linalg.inv(cov).unsqueeze(-3))
+        BA = torch.cholesky_solve(A, L)                                               # [..., N, P, P]
+        Bb = torch.cholesky_solve(b.unsqueeze(-1), L).squeeze(-1)                     # [..., N, P]
+        G = kappa * eye + BA.sum(-3)
+        mu = torch.linalg.solve(G, (kappa * mu0 + Bb.sum(-2)).unsqueeze(-1)).squeeze(-1)
+        theta = Bb + mu.unsqueeze(-2) - (BA @ mu.unsqueeze(-2).unsqueeze(-1)).squeeze(-1)
         z = theta - mu.unsqueeze(-2)
         d = (mu - mu0).unsqueeze(-1)
         cov = (W0inv + z.transpose(-1, -2) @ z + kappa * d @ d.transpose(-1, -2)) / (N + nu0 - P)

@@ -18,8 +18,8 @@ TINY = {"irl_lqr": ["irl.counts=[10,20]", "irl.repetitions=2", "irl.dims=[2]"],
         "irl_ship": ["irl.counts=[10]", "irl.repetitions=1", "irl.horizon=40", "irl.expert.reinforce.iterations=2",
                      "irl.imitator.iterations=2", "irl.classifiers.iterations=5", "irl.rbf_variant.methods=[]",
                      "irl.expert.policy_rbf=[2,2,2,1]"],
-        "irl_lqr_unknown_policy": ["irl.counts=[10,30]", "irl.repetitions=2", "irl.dims=[2]", "irl.policies=[0,1]"],
-        "irl_lqr_map_vs_mle": ["irl.counts=[10,30]", "irl.repetitions=2", "irl.dims=[2]"]}
+        "irl_lqr_unknown_policy": ["irl.counts=[10]", "irl.repetitions=2", "irl.dims=[2]", "irl.policies=[0,1]"],
+        "irl_lqr_map_vs_mle": ["irl.counts=[10]", "irl.repetitions=2", "irl.dims=[2]", "irl.policies=[diagonal,1]"]}
 
 
 def test_the_irl_experiments_are_known():

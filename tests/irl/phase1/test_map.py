@@ -76,11 +76,28 @@ def test_map_works_where_the_mle_cannot_and_batches():
     assert math.isfinite(float(fit_gaussian(rb.theta[0])[1].sum()))
 
 
+def _neg_log_posterior_1d(X, U, s, mu0, kappa, nu0, c0):
+    """Minus eq. 5.1 in 1-D written from the densities: Gaussian actions, theta_i ~ N(mu, 1/lam),
+    mu ~ N(mu0, 1/(kappa lam)), lam ~ Gamma(nu0/2, rate (nu0 - 1) c0 / 2) (the 1-D Wishart with
+    W0^-1 = (nu0 - P) c0); variables (theta_1..N, mu, log lam)."""
+    import numpy as np
+
+    N = X.shape[0]
+
+    def neg(v):
+        th, mu, lam = v[:N], v[N], np.exp(v[N + 1])
+        lik = -0.5 * (((U - th[:, None] * X) / s) ** 2).sum()
+        lp_th = 0.5 * N * np.log(lam) - 0.5 * lam * ((th - mu) ** 2).sum()
+        lp_mu = 0.5 * np.log(lam) - 0.5 * kappa * lam * (mu - mu0) ** 2
+        lp_lam = (nu0 / 2 - 1) * np.log(lam) - 0.5 * (nu0 - 1) * c0 * lam
+        return -(lik + lp_th + lp_mu + lp_lam)
+
+    return neg
+
+
 def test_one_dimensional_mode_matches_a_generic_optimiser():
-    """1-D hand case: the Normal-Wishart log posterior of eq. 5.1 written from the densities (Gaussian
-    actions, theta_i ~ N(mu, 1/lam), mu ~ N(mu0, 1/(kappa lam)), lam ~ Gamma(nu0/2, rate (nu0 - 1) c0 / 2),
-    the 1-D Wishart with W0^-1 = (nu0 - P) c0) and maximised by BFGS over (theta_1..3, mu, log lam):
-    Algorithm 2's coordinate ascent reaches the same mode."""
+    """1-D hand case: BFGS on the log posterior written from the densities and Algorithm 2's block
+    coordinate ascent reach the same mode."""
     import numpy as np
     from scipy.optimize import minimize
 
@@ -90,18 +107,35 @@ def test_one_dimensional_mode_matches_a_generic_optimiser():
     r = map_params(DiagonalGainModel(1), Demonstrations(x, u, x), s, NormalWishartPrior(mu0, kappa, nu0, c0),
                    max_iter=5000, tol=1e-15)
     X, U = x[..., 0].numpy(), u[..., 0].numpy()
-
-    def neg(v):
-        th, mu, lam = v[:3], v[3], np.exp(v[4])
-        lik = -0.5 * (((U - th[:, None] * X) / s) ** 2).sum()
-        lp_th = 1.5 * np.log(lam) - 0.5 * lam * ((th - mu) ** 2).sum()
-        lp_mu = 0.5 * np.log(lam) - 0.5 * kappa * lam * (mu - mu0) ** 2
-        lp_lam = (nu0 / 2 - 1) * np.log(lam) - 0.5 * (nu0 - 1) * c0 * lam
-        return -(lik + lp_th + lp_mu + lp_lam)
-
-    best = minimize(neg, np.array([0.0, 0.0, 0.0, 0.0, 0.0]), method="BFGS", options={"gtol": 1e-11})
+    best = minimize(_neg_log_posterior_1d(X, U, s, mu0, kappa, nu0, c0), np.zeros(5), method="BFGS",
+                    options={"gtol": 1e-11})
     np.testing.assert_allclose(r.theta[:, 0].numpy(), best.x[:3], rtol=0, atol=1e-6)
     assert abs(float(r.mean[0]) - best.x[3]) < 1e-6
     assert abs(float(r.cov[0, 0]) - np.exp(-best.x[4])) < 1e-6 * np.exp(-best.x[4]) + 1e-9
     mle = (X * U).sum(1) / (X * X).sum(1)                 # the case is not vacuous: the prior shrinks each theta_i
     assert np.abs(r.theta[:, 0].numpy() - mle).min() > 0.05
+
+
+def test_converges_where_the_prior_outweighs_each_trajectory():
+    """Weak trajectories (A_i = sum x^2 / s^2 ~ 4 against a prior precision ~1e3, the data far from the
+    prior mean): alternating theta_i and mu steps close only a fraction ~A_i / Lambda of the gap per
+    iteration (thousands of iterations), the joint (theta, mu) step of map_params converges in a few,
+    at the mode that BFGS finds on the log posterior written from the densities."""
+    import numpy as np
+    from scipy.optimize import minimize
+
+    g = torch.Generator().manual_seed(7)
+    N = 12
+    x = 0.3 * (1 + torch.rand(N, 3, 1, generator=g, dtype=torch.float64))
+    u = -0.6 * x + 0.3 * torch.randn(N, 3, 1, generator=g, dtype=torch.float64)
+    s, mu0, kappa, nu0, c0 = 0.3, 0.5, 1e-3, 3.0, 1e-3
+    r = map_params(DiagonalGainModel(1), Demonstrations(x, u, x), s, NormalWishartPrior(mu0, kappa, nu0, c0),
+                   max_iter=100, tol=1e-14)
+    assert r.converged and r.n_iter < 60, r.n_iter
+    X, U = x[..., 0].numpy(), u[..., 0].numpy()
+    best = minimize(_neg_log_posterior_1d(X, U, s, mu0, kappa, nu0, c0), np.zeros(N + 2), method="BFGS",
+                    options={"gtol": 1e-10})
+    np.testing.assert_allclose(r.theta[:, 0].numpy(), best.x[:N], rtol=0, atol=1e-5)
+    assert abs(float(r.mean[0]) - best.x[N]) < 1e-5
+    assert abs(np.log(float(r.cov[0, 0])) + best.x[N + 1]) < 1e-4
+    assert abs(float(r.mean[0]) - mu0) > 0.05             # not vacuous: the mode is away from the start
