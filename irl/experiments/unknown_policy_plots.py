@@ -20,7 +20,7 @@ def error_panels(problems: dict, policies, method: str | None, pca, counts) -> b
     from .unknown_policy import variant_name
 
     plt = _plt()
-    fig, axes = plt.subplots(1, len(problems), figsize=(4.6 * len(problems), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(problems), figsize=(max(4.6 * len(problems), 6.4), 3.4), squeeze=False)
     methods = ["some_irl_mle", "some_irl_map"] if method is None else [method]
     for ax, (tag, prob) in zip(axes[0], problems.items()):
         for policy in policies:
