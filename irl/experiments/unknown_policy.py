@@ -45,7 +45,7 @@ __all__ = ["METHODS", "policy_model", "phase1", "variant_name", "check_unknown_p
            "report_lines"]
 
 METHODS = ("some_irl_mle", "some_irl_map")
-_BUDGET = 1 << 26          # bytes of the policy design tensor [reps, N, T, d_u, P] per phase-1 chunk
+_BUDGET = 1 << 26          # bytes of [reps, N, T, d_u, P] per phase-1 chunk of repetitions (bounds its tensors)
 
 
 def policy_model(policy, dim: int):
@@ -77,7 +77,7 @@ def phase1(model, demos, method: str, std: float, prior: NormalWishartPrior | No
     return res.theta, (res.mean, res.cov), {**info, "iterations": res.n_iter, "converged": res.converged}
 
 
-def _phase2(theta, Phi, dist, pca, whiten: bool, baseline: str, tol: dict) -> tuple[float, int]:
+def _phase2(theta, Phi, dist, pca, whiten: bool, baseline: str, tol: dict) -> tuple[torch.Tensor, int]:
     """``(omega [K], kept components)`` of one repetition: the Gaussian of the (projected) parameters,
     then the SOME-IRL QP; a fit that is not possible raises :class:`~irl.errors.DemonstrationError`."""
     if pca is None:
