@@ -226,8 +226,9 @@ def check_unknown_policy_config(c: dict) -> None:
     _need(c, "dims", lambda v: isinstance(v, list) and v and all(_is_int(d) and d >= 1 for d in v),
           "a non-empty list of positive state dimensions")
     for d in c["dims"]:
-        _need(c, f"omega.dim{d}", lambda v: isinstance(v, list) and len(v) == d and all(_is_num(x) and x >= 0 for x in v)
-              and abs(sum(v) - 1) < 1e-9, f"{d} non-negative weights summing to 1 (a point of the simplex)")
+        _need(c, f"omega.dim{d}", lambda v: isinstance(v, list) and len(v) == d
+              and all(_is_num(x) and x >= 0 for x in v) and abs(sum(v) - 1) < 1e-9,
+              f"{d} non-negative weights summing to 1 (a point of the simplex)")
     _need(c, "start", lambda v: v in ("fixed", "uniform"), "fixed or uniform")
     _need(c, "x0", _is_num, "a number")
     _need(c, "start_range", lambda v: _is_num(v) and v > 0, "a positive number")

@@ -46,7 +46,8 @@ def _means(s):
     if s["experiment"] == "lqr":
         return [v for p in r["problems"].values() for m in p["mean_error"].values() for v in m]
     if s["experiment"] == "unknown_policy":
-        return [v for p in r["problems"].values() for m in p["variants"].values() for v in m["mean_error"] if v is not None]
+        return [v for p in r["problems"].values() for m in p["variants"].values() for v in m["mean_error"]
+                if v is not None]
     return [v for m in r["mean_feature_error"].values() for v in m if v is not None]   # (a failed constraint: None)
 
 
