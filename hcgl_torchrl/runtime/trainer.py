@@ -30,6 +30,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 
+from ..io.blocks import add_next_inputs
 from .episodes import EpisodeTracker
 from .waves import SynchronousWaves
 
@@ -141,7 +142,8 @@ class Trainer:
     def evaluate(self, epoch: int, keep_batches: bool = False) -> EpochResult:
         t0 = time.perf_counter()
         tracker, _, kept = self._phase(self.eval_episodes, learn=False, keep_batches=keep_batches)
-        self.last_eval_batches = kept
+        # with each control block's next input, so that its induced episodes can be read back (io.blocks)
+        self.last_eval_batches = add_next_inputs(self.agent, kept)
         J, L = tracker.summary(self.eval_episodes)
         return EpochResult(epoch, J, L, wall_s=time.perf_counter() - t0)
 
