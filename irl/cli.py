@@ -3,7 +3,10 @@
     python -m irl.cli --data outputs/<name>/<run>/transitions --features conf/irl/features/nls_rbf.yaml \\
         [--gamma 0.95] [--method some_irl_hessian] [--phase1 map] [--pca 0.99] [--out DIR]
 
-``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``); ``--gamma``, the
+``--data`` is a replay-buffer folder as ``train.py`` saves it (``transitions/``) or a Minari dataset
+folder (auto-detected), ``--minari ID`` a local Minari dataset (``--minari-root`` or
+``MINARI_DATASETS_PATH``; :mod:`hcgl_torchrl.io.minari`), ``--block C_L`` one control block's
+induced episodes of the transitions (:mod:`hcgl_torchrl.io.blocks`); ``--gamma``, the
 discount of the feature returns, defaults to the ``gamma`` of the run's ``summary.json`` beside it
 (written by ``train.py`` and by ``irl.experiments.generate``); ``--features`` a
 YAML file that Hydra instantiates into a reward-feature module (``irl.StateFeatures`` around any
@@ -61,9 +64,37 @@ def _action_std(model, demos, theta, given):
     return max(std, 1e-6)
 
 
-def _gamma(args) -> float:
-    """``--gamma``, or the ``gamma`` of ``summary.json`` in the run folder above ``--data``."""
+def _demonstrations(args, keys) -> Demonstrations:
+    """``--data`` (a ``transitions/`` folder, or a Minari dataset folder: one holding
+    ``data/metadata.json``) or ``--minari ID``; ``--block`` selects a block's induced episodes."""
+    if (args.data is None) == (args.minari is None):
+        raise DemonstrationError("give the demonstrations with exactly one of --data FOLDER and --minari DATASET_ID")
+    path = None if args.data is None else Path(args.data)
+    if path is not None and (path / "data" / "metadata.json").is_file():   # a Minari dataset's folder
+        args.minari_root, args.minari, args.data = str(path.parent), path.name, None
+        for parent in path.parents:     # its id is the path below the datasets root (namespace/name-vN)
+            if (parent / "namespace_metadata.json").is_file():
+                args.minari_root, args.minari = str(parent.parent), path.relative_to(parent.parent).as_posix()
+    if args.minari is not None:
+        if args.block is not None:
+            raise DemonstrationError(f"--block {args.block} selects from a transitions/ folder; a Minari dataset holds "
+                                     f"episodes already (export them with --block: python -m "
+                                     f"hcgl_torchrl.io.minari export RUN_DIR --block {args.block} ...)")
+        return Demonstrations.from_minari(args.minari, args.minari_root, args.expert_field)
+    default = keys == {"observation": "observation", "action": "action", "next_observation": ("next", "observation")}
+    return Demonstrations.from_buffer(args.data, None if default else keys, block=args.block)
+
+
+def _gamma(args, demos=None) -> float:
+    """``--gamma``, or the ``gamma`` of ``summary.json`` in the run folder above ``--data`` (or
+    the dataset's ``hcgl_gamma`` metadata for a Minari dataset exported from a run)."""
     gamma, where = args.gamma, "--gamma"
+    if gamma is None and args.data is None:
+        gamma = (demos.extra.get("metadata") or {}).get("hcgl_gamma") if demos is not None else None
+        where = f"Minari dataset {args.minari} (metadata hcgl_gamma)"
+        if gamma is None:
+            raise DemonstrationError(f"give --gamma (the discount of the feature returns): {where} is not set "
+                                     f"(datasets exported by hcgl_torchrl.io.minari carry it)")
     if gamma is None:
         summary = Path(args.data).parent / "summary.json"
         where = str(summary)
@@ -106,9 +137,9 @@ def recover(args) -> dict:
 
     keys = {"observation": _key(args.obs_key), "action": _key(args.action_key),
             "next_observation": _key(args.next_obs_key)}
-    demos = Demonstrations.from_buffer(args.data, keys)
+    demos = _demonstrations(args, keys)
     features = _load_module(args.features, "features")
-    args.gamma = _gamma(args)
+    args.gamma = _gamma(args, demos)
     Phi = feature_returns(demos, features, args.gamma)
     if args.policy == "diagonal":
         if demos.obs_dim != demos.action_dim:
@@ -119,7 +150,9 @@ def recover(args) -> dict:
         pf = _load_module(args.policy_features, "policy-features") if args.policy_features else None
         model = LinearFeatureModel(demos.action_dim, in_dim=demos.obs_dim, features=pf)
     model.check(demos)
-    report = {"data": str(args.data), "n_trajectories": demos.n_trajectories, "n_dropped_episodes": demos.n_dropped,
+    report = {"data": str(args.data if args.data is not None else f"minari:{args.minari}"),
+              "block": args.block, "n_experts": int(torch.unique(demos.extra["expert"]).numel())
+              if "expert" in demos.extra else None, "n_trajectories": demos.n_trajectories, "n_dropped_episodes": demos.n_dropped,
               "horizon": demos.horizon, "n_features": int(Phi.shape[-1]), "n_policy_params": model.n_params,
               "method": args.method, "gamma": args.gamma}
     if args.method == "girl":
@@ -177,7 +210,14 @@ def recover(args) -> dict:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m irl.cli", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", required=True, help="replay-buffer folder (the transitions/ of a train.py run)")
+    p.add_argument("--data", default=None, help="replay-buffer folder (the transitions/ of a train.py run) or a "
+                                                "Minari dataset folder")
+    p.add_argument("--minari", default=None, metavar="DATASET_ID", help="a local Minari dataset, e.g. hcgl/lqr-v0")
+    p.add_argument("--minari-root", default=None, help="Minari datasets folder (default: MINARI_DATASETS_PATH or "
+                                                       "~/.minari/datasets)")
+    p.add_argument("--expert-field", default="expert_id",
+                   help="Minari episode-metadata field naming each episode's expert (default expert_id)")
+    p.add_argument("--block", default=None, help="a control block's induced episodes (e.g. C_L) instead of the env's")
     p.add_argument("--features", required=True, help="YAML of the reward-feature module (Hydra _target_)")
     p.add_argument("--gamma", type=float, default=None,
                    help="discount of the feature returns (default: the gamma of <data>/../summary.json)")

@@ -14,7 +14,13 @@ different lengths are padded at the end), in float64.  Leading dimensions ``...`
 * :meth:`Demonstrations.from_buffer`: the same, from a ``transitions/`` folder
   (:func:`hcgl_torchrl.io.transitions.load_transitions`), checked against its metadata and its
   checksum sidecar before it is read: a truncated or corrupted file is refused by name and the
-  folder is left untouched.
+  folder is left untouched; ``block="C_L"`` gives that control block's induced episodes instead
+  (:meth:`Demonstrations.from_block`);
+* :meth:`Demonstrations.from_block`: one control block's induced episodes of flat transitions
+  (:func:`hcgl_torchrl.io.blocks.block_episodes`): its inputs, outputs and next inputs, cut at its
+  own alarms and at the environment's episode ends;
+* :meth:`Demonstrations.from_minari`: a local Minari dataset (:mod:`hcgl_torchrl.io.minari`), with
+  each episode's expert in ``extra["expert"]``.
 
 The keys read are declared in :class:`DemoKeys` (renamable, e.g. ``action=("hcgl", "C_L", "out")``
 for a block's output).  Every problem raises :class:`~irl.errors.DemonstrationError` saying which
@@ -189,14 +195,19 @@ class Demonstrations:
                    source=source)
 
     @classmethod
-    def from_buffer(cls, path, keys: DemoKeys | dict | None = None) -> "Demonstrations":
+    def from_buffer(cls, path, keys: DemoKeys | dict | None = None, block: str | None = None) -> "Demonstrations":
         """From a ``transitions/`` replay-buffer folder written by ``train.py`` (or any ``rb.dumps``
         folder of flat transitions).  The folder is checked first
         (:func:`hcgl_torchrl.io.transitions.check_buffer_folder`: file sizes against the declared
         shapes and dtypes, then the ``checksums.json`` digests); a failed check raises
         :class:`~irl.errors.DemonstrationError` naming the file.  Without ``checksums.json`` the
-        folder loads with an ``UncheckedBufferWarning``."""
+        folder loads with an ``UncheckedBufferWarning``.  ``block``: that control block's induced
+        episodes (:meth:`from_block`; ``keys`` must then be left at their defaults)."""
         from hcgl_torchrl.io.transitions import load_transitions
+
+        if block is not None and keys is not None and DemoKeys.of(keys) != DemoKeys():
+            raise DemonstrationError(f"block={block!r} reads the block's own keys (hcgl.{block}.in / out); drop the "
+                                     f"renamed keys (--obs-key / --action-key / --next-obs-key) or the block")
 
         try:
             rb = load_transitions(path)
@@ -204,7 +215,48 @@ class Demonstrations:
             raise DemonstrationError(str(err)) from err
         if len(rb) == 0:
             raise DemonstrationError(f"{path}: the replay buffer is empty; record some episodes first")
+        if block is not None:
+            return cls.from_block(rb[:], block, source=str(Path(path)))
         return cls.from_flat(rb[:], keys, source=str(Path(path)))
+
+    @classmethod
+    def from_block(cls, flat: TensorDictBase, block: str, source: str = "flat transitions") -> "Demonstrations":
+        """Control block ``block``'s complete induced episodes of saved transitions
+        (:func:`hcgl_torchrl.io.blocks.block_episodes`): observation = the block's input, action = its
+        output, next observation = its input at its next decision (or at the terminal cycle when the
+        environment episode ends first); ``extra`` holds each episode's ``run``, ``env``, ``t`` and
+        end flags."""
+        from hcgl_torchrl.io.blocks import block_episodes
+
+        try:
+            be = block_episodes(flat, block)
+        except ValueError as err:
+            raise DemonstrationError(f"{source}: {err}") from None
+        s, ep = be.steps, be.episodes
+        return cls(s["state"], s["action"], s["next_state"], s["mask"], source=f"{source} (block {block})",
+                   n_dropped=be.n_dropped, extra={"run": ep["run"], "env": ep["env"], "t": ep["t"], "block": block,
+                                                  "terminated": ep["terminated"] | ep["local_terminal"],
+                                                  "truncated": ep["truncated"]})
+
+    @classmethod
+    def from_minari(cls, dataset_id: str, root=None, expert_field: str = "expert_id") -> "Demonstrations":
+        """The episodes of the local Minari dataset ``dataset_id`` (under ``root``, else
+        ``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``), checked before use and only read
+        (:func:`hcgl_torchrl.io.minari.read_episodes`); ``extra["expert"]`` maps each episode to its
+        expert (the episode metadata field ``expert_field``; absent: one expert per episode), and
+        ``extra["run"]`` / ``extra["env"]`` come back when the dataset was exported from a run."""
+        from hcgl_torchrl.io.minari import read_episodes
+
+        try:
+            got = read_episodes(dataset_id, root, expert_field)
+        except ValueError as err:
+            raise DemonstrationError(str(err)) from None
+        extra = {"expert": got.expert, "reward": got.reward, "metadata": got.dataset_metadata}
+        for k in ("run", "env"):
+            if all(k in m for m in got.metadata):
+                extra[k] = torch.tensor([int(m[k]) for m in got.metadata])
+        return cls(got.observation, got.action, got.next_observation, got.mask, source=f"Minari dataset {dataset_id}",
+                   extra=extra)
 
     @classmethod
     def from_flat(cls, flat: TensorDictBase, keys: DemoKeys | dict | None = None,
@@ -251,6 +303,13 @@ class Demonstrations:
 
         mask = torch.zeros(n, T, dtype=torch.bool)
         mask[rows, pos] = True
+        extra = {"run": run[order][first[complete]], "env": env[order][first[complete]]}
+        last = (first + length - 1)[complete]
+        for name in ("terminated", "truncated"):     # how each episode ended (when saved)
+            if ("next", name) in have:
+                extra[name] = col(("next", name))[order, 0].to(torch.bool)[last]
+        if ("next", "reward") in have:
+            extra["reward"] = dense(col(("next", "reward"))[order, :1])[..., 0]
         # padded steps are zeros; every computation masks them out
         return cls(dense(obs), dense(act), dense(nxt), mask, source=source, n_dropped=int((~complete).sum()),
-                   extra={"run": run[order][first[complete]], "env": env[order][first[complete]]})
+                   extra=extra)
