@@ -78,3 +78,47 @@ def test_add_next_inputs_follows_the_next_step_and_the_terminal_cycle():
     want[2] = 2 * (2 + 0.25)                                # terminal cycle on the done step's next state
     assert nxt[:-1] == want[:-1] and math.isnan(nxt[-1])    # the last step's next cycle was never run
     assert out.batch_size == torch.Size([1, 1, 2 * T])
+
+
+def _two_level_graph():
+    """C_L (horizon 2) on [x, C_H's output], rewarded by 2 x; C_H decides on C_L's alarm."""
+    from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph, FunctionBlock, RewardAccumulator
+
+    g = ControlGraph()
+    g.add("C_H", ControlBlock(lambda x: 10 * x, learner=None))
+    g.add("C_L", ControlBlock(lambda s: torch.ones_like(s[..., :1]), horizon=2))
+    g.add("acc", RewardAccumulator("discounted", 0.5))
+    g.add("R_L", FunctionBlock(lambda x: 2 * x))
+    g.data(STATE, "C_H").data(STATE, "C_L").data("C_H", "C_L").data("C_L", ACTION)
+    g.alarm("C_L", "C_H").data(REWARD, "acc").alarm("C_L", "acc").reward("acc", "C_H")
+    g.data(STATE, "R_L").reward("R_L", "C_L")
+    return g
+
+
+def test_a_real_graphs_rollout_gives_the_learners_induced_episodes(tiny_env):
+    """x' = x + 1 from x0 = 0 and 10, env horizon 7: C_L's episodes are its decisions t = (0, 1), (3, 4)
+    (alarm at t 2 and 5) and (6,) (truncated; next state from the terminal cycle), with next states
+    x = t + 1 -- and the same transitions as hcgl_torchrl.induced extracts for the learners."""
+    from torchrl.envs.utils import step_mdp
+
+    env = tiny_env([0.0, 10.0], horizon=7)
+    pol = _two_level_graph().compile(env=env)
+    tenv = pol.wrap_env(env)
+    a = tenv.rollout(9, pol, break_when_any_done=False)             # two batches: an episode straddles them
+    b = tenv.rollout(7, pol, break_when_any_done=False, auto_reset=False, tensordict=step_mdp(a[..., -1]))
+    (steps,) = add_next_inputs(pol, [a, b])
+    got = block_episodes(steps, "C_L")
+    assert got.episodes["length"].tolist() == [2, 2, 1, 2, 2, 1] * 2 and got.n_dropped == 2   # t 14, 15: cut
+    x0 = got.episodes["env"].repeat_interleave(got.episodes["length"]).double() * 10.0
+    m = got.steps["mask"]
+    assert (got.steps["state"][m][:, 0] - x0).tolist() == [0, 1, 3, 4, 6] * 4
+    assert (got.steps["next_state"][m][:, 0] - x0).tolist() == [1, 2, 4, 5, 7] * 4
+    ind = [pol.induced(bb)["C_L"] for bb in (a, b)]
+    tr = torch.cat([i.transitions for i in ind])
+    full = torch.cat([i.episodes for i in ind])
+    whole = {(int(r[-1]), int(e)) for r, e in zip(full["batch_index"], full["episode"])}
+    keep = torch.tensor([(int(r[-1]), int(e)) in whole for r, e in zip(tr["batch_index"], tr["episode"])])
+    tr = tr[keep]
+    tr = tr[torch.argsort(tr["batch_index"][:, -1] * 1000 + tr["t"], stable=True)]
+    for mine, theirs in (("state", "state"), ("action", "action"), ("next_state", "next_state")):
+        assert torch.equal(got.steps[mine][m], tr[theirs].to(got.steps[mine].dtype)), mine
