@@ -63,10 +63,9 @@ class MinariEpisodes:
 
 def datasets_root(root=None) -> Path:
     """Where local datasets live: ``root``, else ``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``."""
-    if root is not None:
-        return Path(root)
-    env = os.environ.get("MINARI_DATASETS_PATH")
-    return Path(env) if env else Path.home() / ".minari" / "datasets"
+    if root is None:
+        root = os.environ.get("MINARI_DATASETS_PATH") or Path.home() / ".minari" / "datasets"
+    return Path(root).expanduser().absolute()      # Minari's writer mis-joins relative paths
 
 
 @contextlib.contextmanager
