@@ -246,6 +246,9 @@ def _print(report: dict) -> None:
     r = report["reward"]
     print(f"{report['method']} on {report['n_trajectories']} trajectories ({report['n_dropped_episodes']} incomplete "
           f"dropped), {report['n_features']} reward features, {report['n_policy_params']} policy parameters")
+    if report.get("block") or str(report["data"]).startswith("minari:"):
+        print(f"data: {report['data']}" + (f", block {report['block']}'s induced episodes" if report.get("block") else "")
+              + (f", {report['n_experts']} experts" if report.get("n_experts") is not None else ""))
     w = r["omega"]
     order = sorted(range(len(w)), key=lambda i: -w[i])
     print("reward weights (largest first): " + ", ".join(f"phi[{i}] {w[i]:.4f}" for i in order if w[i] > 1e-6))
