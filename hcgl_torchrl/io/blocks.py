@@ -7,8 +7,9 @@ decisions), ``("hcgl", b, "decision")`` (its gate was open), ``("next", "hcgl", 
 ended its induced episode there; only for a block that raises alarms) and
 ``("next", "hcgl", b, "in")``: the block's input at the start of the following cycle -- the next
 step's ``("hcgl", b, "in")``, or, on a step that ends the environment episode, the input evaluated
-on that step's next state by the graph's terminal cycle (:func:`add_next_inputs`; NaN on a last
-saved step that did not end an episode, whose next cycle was never run).
+on that step's next state by the graph's terminal cycle (:func:`add_next_inputs`; the terminal
+cycle's value too on the last saved step, whose next cycle was never run: no transition is closed
+there, see below).
 
 :func:`block_episodes` cuts those steps the way :mod:`hcgl_torchrl.induced` cuts a learner's data:
 one transition per decision that does not end the block's episode, with the state and action at the
@@ -56,17 +57,17 @@ def add_next_inputs(graph, batches: list) -> list:
     """Batches ``[R, E, T_k]`` consecutive in time (one evaluation phase) with
     ``("next", "hcgl", b, "in")`` set for every control block ``b`` of ``graph`` (see the module
     docstring); returns them as one ``[R, E, sum T_k]`` batch in a list.  The terminal cycle runs once,
-    on the done steps only."""
+    on the done steps and the last step only."""
     if not batches:
         return []
     data = torch.cat(list(batches), dim=-1)
-    done = data.get(("next", "done"))[..., 0]
-    term = graph.terminal_cycle(data.get("next")[done]) if bool(done.any()) else None
+    ends = data.get(("next", "done"))[..., 0].clone()
+    ends[..., -1] = True                  # the last saved step: its next cycle was never run
+    term = graph.terminal_cycle(data.get("next")[ends])
     for name in graph.control_blocks():
         x = data.get(K.record_key(name, "in"))
-        nxt = torch.cat([x[..., 1:, :], torch.full_like(x[..., :1, :], float("nan"))], dim=-2)
-        if term is not None:
-            nxt[done] = term.get(K.record_key(name, "in")).to(nxt.dtype)
+        nxt = torch.cat([x[..., 1:, :], x[..., -1:, :]], dim=-2)
+        nxt[ends] = term.get(K.record_key(name, "in")).to(nxt.dtype)
         data.set(K.nxt(K.record_key(name, "in")), nxt)
     return [data]
 

@@ -1,8 +1,6 @@
 """Block-level demonstrations (hcgl_torchrl.io.blocks): a hand-made two-level run (block_run.py) whose
 C_L induced episodes are worked out by hand -- alarms at chosen steps, across environment episode
 ends, a gated block, a stream that starts mid-episode -- and the saved next inputs of add_next_inputs."""
-import math
-
 import pytest
 import torch
 from tensordict import TensorDict
@@ -76,7 +74,8 @@ def test_add_next_inputs_follows_the_next_step_and_the_terminal_cycle():
     nxt = out["next", "hcgl", "C_L", "in"][0, 0, :, 0].tolist()
     want = [2.0 * (t + 1) for t in range(2 * T)]
     want[2] = 2 * (2 + 0.25)                                # terminal cycle on the done step's next state
-    assert nxt[:-1] == want[:-1] and math.isnan(nxt[-1])    # the last step's next cycle was never run
+    want[-1] = 2 * (2 * T - 1 + 0.25)                       # and on the last step's (never run)
+    assert nxt == want
     assert out.batch_size == torch.Size([1, 1, 2 * T])
 
 
