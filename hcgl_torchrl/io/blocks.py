@@ -104,11 +104,13 @@ def block_episodes(td: TensorDictBase, block: str) -> BlockEpisodes:
         raise BlockSelectionError(f"block_episodes: expected saved transitions (a non-empty TensorDict), got "
                                   f"{getattr(td, 'batch_size', type(td).__name__)}")
     flat = td.reshape(-1) if td.batch_dims != 1 else td
-    if td.batch_dims == 3 and "run" not in flat.keys():
-        R, E, T = td.batch_size
+    if td.batch_dims > 1 and "run" not in flat.keys():      # [*B, T] steps: one stream per leading index
+        B, T = td.batch_size[:-1], td.batch_size[-1]
+        R = B[0] if len(B) > 1 else 1
+        stream = torch.arange(B.numel()).view(*B, 1, 1).expand(*B, T, 1).reshape(-1, 1)
         flat = flat.clone(False)
-        flat.set("run", torch.arange(R).view(R, 1, 1, 1).expand(R, E, T, 1).reshape(-1, 1))
-        flat.set("env", torch.arange(E).view(1, E, 1, 1).expand(R, E, T, 1).reshape(-1, 1))
+        flat.set("run", stream // (B.numel() // R))
+        flat.set("env", stream % (B.numel() // R))
     blocks = saved_blocks(flat)
     if block not in blocks:
         raise BlockSelectionError(f"block {block!r} has no saved steps (no key {K.record_key(block, 'in')}); the "

@@ -82,6 +82,15 @@ def _root(root: Path):
             os.environ["MINARI_DATASETS_PATH"] = old
 
 
+def _minari():
+    try:
+        import minari
+    except ImportError as err:
+        raise MinariDataError(f"Minari is not installed ({err}); pip install 'minari[hdf5]==0.5.4' (Python >= 3.11)") \
+            from None
+    return minari
+
+
 def _np(v) -> np.ndarray:
     return torch.as_tensor(v).detach().cpu().numpy()
 
@@ -97,7 +106,8 @@ def write_episodes(dataset_id: str, observation, action, next_observation, mask,
     (default: truncated); ``episode_metadata`` is one dict per episode.  An existing dataset is
     refused; a failed write leaves nothing behind."""
     import gymnasium as gym
-    import minari
+
+    minari = _minari()
     from minari.data_collector import EpisodeBuffer
 
     obs, act, nxt = (torch.as_tensor(v, dtype=torch.float64) for v in (observation, action, next_observation))
@@ -203,7 +213,7 @@ def _flat_dim(space, what: str, dataset_id: str) -> int:
 def read_episodes(dataset_id: str, root=None, expert_field: str = "expert_id") -> MinariEpisodes:
     """The episodes of the local Minari dataset ``dataset_id`` (module docstring); raises
     :class:`MinariDataError` naming what is wrong.  Files are only opened for reading."""
-    import minari
+    minari = _minari()
 
     root = datasets_root(root)
     data = root / dataset_id / "data"

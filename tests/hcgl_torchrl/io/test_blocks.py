@@ -112,6 +112,8 @@ def test_a_real_graphs_rollout_gives_the_learners_induced_episodes(tiny_env):
     m = got.steps["mask"]
     assert (got.steps["state"][m][:, 0] - x0).tolist() == [0, 1, 3, 4, 6] * 4
     assert (got.steps["next_state"][m][:, 0] - x0).tolist() == [1, 2, 4, 5, 7] * 4
+    flat_envs = block_episodes(steps[0], "C_L")                     # [E, T] steps: one stream per env
+    assert torch.equal(flat_envs.steps["next_state"], got.steps["next_state"])
     ind = [pol.induced(bb)["C_L"] for bb in (a, b)]
     tr = torch.cat([i.transitions for i in ind])
     full = torch.cat([i.episodes for i in ind])
