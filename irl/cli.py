@@ -150,9 +150,10 @@ def recover(args) -> dict:
         pf = _load_module(args.policy_features, "policy-features") if args.policy_features else None
         model = LinearFeatureModel(demos.action_dim, in_dim=demos.obs_dim, features=pf)
     model.check(demos)
+    n_experts = int(torch.unique(demos.extra["expert"]).numel()) if "expert" in demos.extra else None
     report = {"data": str(args.data if args.data is not None else f"minari:{args.minari}"),
-              "block": args.block, "n_experts": int(torch.unique(demos.extra["expert"]).numel())
-              if "expert" in demos.extra else None, "n_trajectories": demos.n_trajectories, "n_dropped_episodes": demos.n_dropped,
+              "block": args.block, "n_experts": n_experts, "n_trajectories": demos.n_trajectories,
+              "n_dropped_episodes": demos.n_dropped,
               "horizon": demos.horizon, "n_features": int(Phi.shape[-1]), "n_policy_params": model.n_params,
               "method": args.method, "gamma": args.gamma}
     if args.method == "girl":
@@ -247,8 +248,9 @@ def _print(report: dict) -> None:
     print(f"{report['method']} on {report['n_trajectories']} trajectories ({report['n_dropped_episodes']} incomplete "
           f"dropped), {report['n_features']} reward features, {report['n_policy_params']} policy parameters")
     if report.get("block") or str(report["data"]).startswith("minari:"):
-        print(f"data: {report['data']}" + (f", block {report['block']}'s induced episodes" if report.get("block") else "")
-              + (f", {report['n_experts']} experts" if report.get("n_experts") is not None else ""))
+        block = f", block {report['block']}'s induced episodes" if report.get("block") else ""
+        experts = f", {report['n_experts']} experts" if report.get("n_experts") is not None else ""
+        print(f"data: {report['data']}{block}{experts}")
     w = r["omega"]
     order = sorted(range(len(w)), key=lambda i: -w[i])
     print("reward weights (largest first): " + ", ".join(f"phi[{i}] {w[i]:.4f}" for i in order if w[i] > 1e-6))

@@ -115,8 +115,8 @@ def write_episodes(dataset_id: str, observation, action, next_observation, mask,
     N, T = mask.shape
     if obs.shape[:2] != (N, T) or act.shape[:2] != (N, T) or nxt.shape != obs.shape or obs.ndim != 3 or act.ndim != 3:
         raise MinariDataError(f"write_episodes: observation {list(obs.shape)}, action {list(act.shape)}, next "
-                              f"observation {list(nxt.shape)} and mask {list(mask.shape)} must be [N, T, d], [N, T, u], "
-                              f"[N, T, d] and [N, T]")
+                              f"observation {list(nxt.shape)} and mask {list(mask.shape)} must be [N, T, d], "
+                              f"[N, T, u], [N, T, d] and [N, T]")
     length = mask.sum(-1)
     if bool((length == 0).any()) or bool((mask != (torch.arange(T) < length.unsqueeze(-1))).any()):
         raise MinariDataError("write_episodes: every episode needs >= 1 valid step, all before its padding")
@@ -238,9 +238,10 @@ def read_episodes(dataset_id: str, root=None, expert_field: str = "expert_id") -
         o, a = np.asarray(ep.observations), np.asarray(ep.actions)
         if L == 0 or len(o) != L + 1 or len(a) != L or o.reshape(L + 1, -1).shape[1] != d \
                 or a.reshape(L, -1).shape[1] != u:
+            size = o.reshape(len(o), -1).shape[-1] if len(o) else "?"
             raise MinariDataError(f"Minari dataset {dataset_id!r}, episode {ep.id}: {len(o)} observations of size "
-                                  f"{o.reshape(len(o), -1).shape[-1] if len(o) else '?'}, {len(a)} actions and {L} rewards; "
-                                  f"expected L + 1 observations of size {d}, L actions of size {u}, L >= 1")
+                                  f"{size}, {len(a)} actions and {L} rewards; expected L + 1 observations of size "
+                                  f"{d}, L actions of size {u}, L >= 1")
     lengths = torch.tensor([len(ep.rewards) for ep in episodes])
     N, T = len(episodes), int(lengths.max())
     cat = lambda f: torch.as_tensor(np.concatenate([f(ep) for ep in episodes]), dtype=torch.float64)  # noqa: E731
