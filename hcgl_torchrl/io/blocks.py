@@ -17,8 +17,7 @@ decision and the *next state* at the block's next decision (or at the terminal c
 environment episode ends first); an induced episode ends at the block's own alarm (its horizon or
 absorbing state) or at the end of the environment episode.  Episodes cut off by the end of the data
 (and a stream's first episode when its first row is not an episode start, ``t > 0``) are dropped
-and counted.  Vectorised: no
-Python loop over rows, transitions or episodes.
+and counted.  Vectorised: no Python loop over rows, transitions or episodes.
 """
 from __future__ import annotations
 

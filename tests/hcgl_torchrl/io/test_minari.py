@@ -105,3 +105,15 @@ def test_block_episodes_exported_and_read_back(tmp_path):
     assert [m["env"] for m in got.metadata] == want.episodes["env"].tolist() == [0, 0, 0, 1, 1]
     assert got.expert.tolist() == [0, 0, 0, 1, 1]
     assert got.dataset_metadata["hcgl_block"] == "C_L"
+
+
+def test_a_dict_observation_space_is_refused_by_name(tmp_path, monkeypatch):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    space = gym.spaces.Dict({"pos": gym.spaces.Box(-1.0, 1.0, (2,), np.float32)})
+    obs = {"pos": np.zeros((3, 2), dtype=np.float32)}
+    buf = EpisodeBuffer(id=0, observations=obs, actions=np.zeros((2, 1), dtype=np.float32), rewards=[0.0, 0.0],
+                        terminations=[False, True], truncations=[False, False])
+    minari.create_dataset_from_buffers("test/dict-v0", [buf], observation_space=space,
+                                       action_space=gym.spaces.Box(-1.0, 1.0, (1,), np.float32))
+    with pytest.raises(MinariDataError, match=r"observation space Dict\(.*is not supported.*needs a Box observation"):
+        read_episodes("test/dict-v0")
