@@ -26,11 +26,15 @@ gamma: null
 observation_key: observation
 # Floating dtype of the simulation: null keeps the env's default (float64 for ship steering).
 dtype: null
+# Where the env, the agent (policies, learners, replay buffers) and their random draws run: cpu, cuda,
+# cuda:N or mps (docs/device.md). A device this machine lacks stops the run with a one-line error.
+device: cpu
 # torch intra-op threads; 1 by default: element-wise work on a few thousand envs does not gain from more,
 # and extra threads on busy cores slow it down (compare: python -m bench.envs --threads N).
 threads: 1
 # Path of an earlier run directory to continue from its last checkpoint (null: a fresh run). The run
-# continues as its config.yaml says: other overrides are refused, except threads, progress, resume_epoch.
+# continues as its config.yaml says: other overrides are refused, except threads, progress, device,
+# resume_epoch.
 resume: null
 # With resume: the epoch whose checkpoint (checkpoints/epoch_NNNN.pt) to continue from; null: the last.
 resume_epoch: null

@@ -128,7 +128,7 @@ class InducedEnvironment:
         complete = start & (by_done | (nd < TT))
         stop = torch.where(by_done, ndone, nd)              # index of the closing step
         emit = complete & (stop >= Tp)
-        ar = torch.arange(TT).expand(N, TT)
+        ar = torch.arange(TT, device=dec.device).expand(N, TT)
 
         rew = torch.where(by_done.unsqueeze(-1), _take(data["term_rew"], ndone), _take(data["rew"], nd))
         nxt_x = torch.where(by_done.unsqueeze(-1), _take(data["term_x"], ndone), _take(data["x"], nd))
@@ -141,7 +141,7 @@ class InducedEnvironment:
         episodes, ep_id, k = self._episodes(emit, last, rew[..., 0], term, trunc, local, B)
 
         sel = emit
-        rows = torch.arange(N).unsqueeze(-1).expand(N, TT)[sel]
+        rows = torch.arange(N, device=sel.device).unsqueeze(-1).expand(N, TT)[sel]
         bidx = torch.stack(torch.unravel_index(rows, tuple(B)), -1) if len(B) else rows.unsqueeze(-1)
         trans = {
             "batch_index": bidx, "run": bidx[:, 0],
@@ -171,8 +171,9 @@ class InducedEnvironment:
     def _episodes(self, emit, last, rew, term, trunc, local, B):
         N, TT = emit.shape
         if self._carry is None:
-            self._carry = (torch.zeros(N, dtype=torch.long), torch.zeros(N, dtype=torch.long),
-                           torch.zeros(N, dtype=rew.dtype))
+            dev = rew.device
+            self._carry = (torch.zeros(N, dtype=torch.long, device=dev), torch.zeros(N, dtype=torch.long, device=dev),
+                           torch.zeros(N, dtype=rew.dtype, device=dev))
         count0, len0, ret0 = self._carry
         em_last = emit & last
         c_excl = torch.cumsum(emit.long(), -1) - emit.long()          # emitted steps strictly before t
@@ -187,22 +188,22 @@ class InducedEnvironment:
         contrib = torch.where(emit, (gamma ** k.to(rew.dtype)) * rew, torch.zeros_like(rew))
         slot = lasts_excl  # 0: the episode open at the batch start
         S = TT + 1
-        ret = torch.zeros(N, S, dtype=rew.dtype).scatter_add_(1, slot, contrib)
-        length = torch.zeros(N, S, dtype=torch.long).scatter_add_(1, slot, emit.long())
+        ret = torch.zeros(N, S, dtype=rew.dtype, device=rew.device).scatter_add_(1, slot, contrib)
+        length = torch.zeros(N, S, dtype=torch.long, device=rew.device).scatter_add_(1, slot, emit.long())
         ret[:, 0] += ret0
         length[:, 0] += len0
         n_last = em_last.sum(-1)
-        done_slots = torch.arange(S).unsqueeze(0) < n_last.unsqueeze(-1)
+        done_slots = torch.arange(S, device=rew.device).unsqueeze(0) < n_last.unsqueeze(-1)
         # flags of each episode's last transition, by slot
-        fl = torch.zeros(N, S, 3, dtype=torch.bool)
+        fl = torch.zeros(N, S, 3, dtype=torch.bool, device=rew.device)
         flags = torch.stack([term, trunc, local], -1)
         fl[em_last.nonzero(as_tuple=True)[0], lasts_excl[em_last]] = flags[em_last]
-        rows = torch.arange(N).unsqueeze(-1).expand(N, S)[done_slots]
+        rows = torch.arange(N, device=rew.device).unsqueeze(-1).expand(N, S)[done_slots]
         bidx = torch.stack(torch.unravel_index(rows, tuple(B)), -1) if len(B) else rows.unsqueeze(-1)
         P = int(done_slots.sum())
         episodes = TensorDict({
             "batch_index": bidx, "run": bidx[:, 0],
-            "episode": (count0.unsqueeze(-1) + torch.arange(S))[done_slots],
+            "episode": (count0.unsqueeze(-1) + torch.arange(S, device=rew.device))[done_slots],
             "return": ret[done_slots], "length": length[done_slots],
             "terminated": fl[..., 0][done_slots], "truncated": fl[..., 1][done_slots],
             "local_terminal": fl[..., 2][done_slots],

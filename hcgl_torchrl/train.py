@@ -10,7 +10,7 @@ Hydra composes the repository's ``conf/config.yaml`` (every key has a comment) w
 ``_target_: mymodule.make_env`` imports your module.
 
 The env contract (:func:`make_env`): ``cfg.env`` is called as ``factory(batch_size=[runs,
-envs_per_run], seed=seed[, dtype=...], **its keys)`` and returns a TorchRL ``EnvBase`` of batch size
+envs_per_run], seed=seed[, dtype=...][, device=...], **its keys)`` and returns a TorchRL ``EnvBase`` of batch size
 ``[runs, envs_per_run]`` (or ``[runs * envs_per_run]``, or ``[]`` when both are 1, where the
 graph's run mapping takes them); J's discount is ``cfg.gamma`` or else the env's ``gamma``
 attribute. ``cfg.agent`` is called as ``factory(runs=runs, seed=seed + 1, **its keys)`` and returns
@@ -84,7 +84,7 @@ def build(cfg: DictConfig):
     kw = {"observation_key": okey}
     if "runs" in inspect.signature(graph.compile).parameters:   # the graph maps runs onto the env itself
         kw["runs"] = cfg.runs
-    return env, graph.compile(env=env, **kw)
+    return env, graph.compile(env=env, **kw).to(cfg.get("device", "cpu"))   # docs/device.md
 
 
 def make_logger(cfg: DictConfig, run_dir: Path):
@@ -158,7 +158,7 @@ def restore(run_dir, epoch: int | None = None, cfg: DictConfig | None = None) ->
     run_dir = Path(run_dir)
     cfg = _run_config(run_dir) if cfg is None else cfg
     try:
-        content = RunDir.load_checkpoint(run_dir, epoch)
+        content = RunDir.load_checkpoint(run_dir, epoch, map_location=cfg.get("device", "cpu"))
     except CheckpointError as err:
         raise CheckpointError(f"resume={run_dir}: {err}") from None
     name = run_dir / "checkpoints" / ("last.pt" if epoch is None else f"epoch_{epoch:04d}.pt")
@@ -188,8 +188,8 @@ def _given(overrides, key: str) -> bool:
 
 def check_resume_overrides(overrides: list[str], cfg: DictConfig, run_cfg: DictConfig, run_dir) -> None:
     """``resume=`` continues a run as its ``config.yaml`` says: an override that would change it is
-    refused, naming it (one that repeats the run's value passes); ``threads``, ``progress`` and
-    ``resume_epoch`` are how the segment runs and apply; ``hydra.*`` keys are Hydra's own."""
+    refused, naming it (one that repeats the run's value passes); ``threads``, ``progress``,
+    ``device`` and ``resume_epoch`` are how the segment runs and apply; ``hydra.*`` keys are Hydra's own."""
     plain = lambda v: OmegaConf.to_container(v, resolve=True) if isinstance(v, (DictConfig, ListConfig)) else v  # noqa: E731
     for o in overrides:
         key = o.lstrip("+~").split("=", 1)[0]
@@ -207,7 +207,7 @@ def check_resume_overrides(overrides: list[str], cfg: DictConfig, run_cfg: DictC
             what = f" ({key} is {old!r} in the run)"
         raise ConfigError(key, f"resume={run_dir} continues the run as its config.yaml says; the override `{o}` would "
                          f"change it{what}: drop it, or start a fresh run with it (with resume=, only threads=, "
-                         f"progress= and resume_epoch= apply)")
+                         f"progress=, device= and resume_epoch= apply)")
 
 
 def summary(cfg, history, env_steps, wall_s, cpu_s, gamma) -> dict:

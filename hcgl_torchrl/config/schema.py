@@ -59,6 +59,8 @@ class RunConfig:
     progress: bool = setting(help="show a progress bar over epochs")
     trainer: TrainerConfig = setting(help="the epoch loop")
     logger: LoggerConfig = setting(help="the TorchRL logger")
+    device: str = setting("cpu", help="cpu, cuda, cuda:N or mps: where the env, the agent and its learners "
+                                      "run (docs/device.md)")
     learner: FlatLearner | None = setting(None, help="the flat baselines' learner group")
     high: PreyHigh | None = setting(None, help="prey-predator C_H group (high=dqn|ddqn), read through agent.high")
     env: Any = setting(None, help="the env factory and its keyword arguments")

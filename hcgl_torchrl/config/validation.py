@@ -1,7 +1,8 @@
 """``validate(cfg)``: every check a run's config gets before anything is built or written.
 
 1. The top-level keys against :class:`~hcgl_torchrl.config.schema.RunConfig` (unknown keys by name,
-   types, ranges; ``trainer`` and ``logger`` and the flat ``learner`` group in turn).
+   types, ranges; ``trainer`` and ``logger`` and the flat ``learner`` group in turn); ``device`` names
+   a device this machine has (:func:`hcgl_torchrl.runtime.device.resolve_device`).
 2. ``env`` and ``agent`` against their ``_target_``: the factory must import and accept the keys
    train passes and the group's own keys (:func:`hcgl_torchrl.runtime.contract._factory`); a key
    whose parameter is annotated with a settings dataclass (``high: ShipHigh | dict | None``) is
@@ -28,7 +29,7 @@ from .schema import RunConfig
 __all__ = ["validate", "check_factory"]
 
 #: Keyword arguments train passes to each group's factory (the env contract, docs/train.md).
-PASSED = {"env": ("batch_size", "seed", "dtype"), "agent": ("runs", "seed")}
+PASSED = {"env": ("batch_size", "seed", "dtype", "device"), "agent": ("runs", "seed")}
 
 
 def _plain(cfg) -> dict:
@@ -49,6 +50,9 @@ def validate(cfg: DictConfig | Mapping) -> None:
     key of ``cfg`` that is unknown, of the wrong type or out of range; one line, naming the key."""
     c = _plain(cfg)
     check(RunConfig, c, "", partial=False)
+    from ..runtime.device import resolve_device
+
+    resolve_device(c.get("device", "cpu"))     # a CUDA request without CUDA stops here, before anything is built
     if c.get("irl") is not None:
         from irl.experiments import check_irl_config
 
@@ -79,7 +83,8 @@ def check_factory(c: dict, group: str) -> None:
     if not isinstance(node, Mapping):
         raise ConfigError(group, f"config group `{group}` = {node!r} is not a mapping with a `_target_`: pick one "
                                  f"with `{group}=<name>` or set `{group}: {{_target_: mymodule.make_{group}}}`")
-    passed = {k: "..." for k in PASSED[group] if not (k == "dtype" and c.get("dtype") is None)}
+    passed = {k: "..." for k in PASSED[group] if not (k == "dtype" and c.get("dtype") is None)
+              and not (k == "device" and c.get("device", "cpu") == "cpu")}
     try:
         _factory(OmegaConf.create({group: node}), group, passed)
     except ValueError as e:

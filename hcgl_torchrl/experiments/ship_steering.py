@@ -97,7 +97,7 @@ class FixedSetPoint(torch.nn.Module):
         self.out_dim = 2
 
     def forward(self, x):
-        eps = torch.randn(x.shape[:-1] + (2,), generator=self.gen, dtype=x.dtype)
+        eps = torch.randn(x.shape[:-1] + (2,), generator=self.gen, dtype=x.dtype, device=x.device)
         return self.mu.to(x.dtype) + self.sigma.to(x.dtype) * eps
 
 

@@ -74,6 +74,30 @@ class CompiledGraph(TensorDictSequential):
         self.blocks = {n: m for n, m in modules if not n.endswith("/tail")}
         self.action_interface = iface
 
+    # ------------------------------------------------------------------ device
+    @property
+    def device(self) -> torch.device:
+        """The device the graph was put on by :meth:`to` (``cpu`` until then)."""
+        return getattr(self, "_device", torch.device("cpu"))
+
+    def to(self, *args, **kwargs):
+        """``nn.Module.to``; with a device (``graph.to("cuda")``, ``graph.to(device=...)``), everything
+        the graph holds goes there too: policies, learners, features, exploration modules, replay
+        buffers' storage, optimizer state, and the owned generators (re-made on the device from their
+        seeds), by :func:`~hcgl_torchrl.runtime.device.move_to_device`.  The device is checked first
+        (:func:`~hcgl_torchrl.runtime.device.resolve_device`: a CUDA request without CUDA is a one-line
+        error).  Pass the env the same device (``device=`` of the env classes in ``envs/``)."""
+        from ..runtime.device import move_to_device, resolve_device
+
+        dev = kwargs.get("device", args[0] if args and isinstance(args[0], (str, torch.device)) else None)
+        if dev is None:
+            return super().to(*args, **kwargs)
+        dev = resolve_device(dev)
+        super().to(*args, **kwargs)
+        move_to_device(self, dev)
+        self._device = dev
+        return self
+
     # ------------------------------------------------------------------ control cycle
     def forward(self, tensordict: TensorDictBase, *args, **kwargs) -> TensorDictBase:
         for m in self._blocks:

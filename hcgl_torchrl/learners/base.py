@@ -64,9 +64,10 @@ class EpisodicLearner:
         """Consume a block's :class:`~hcgl_torchrl.induced.InducedData`; update the runs that have
         ``n_episodes`` complete episodes; return their statistics (or ``None``)."""
         self._add(data)
-        out, count = None, torch.zeros(self.n_runs, dtype=torch.long)
+        out, count = None, None
         for batch in self.buffer.pop_all():  # several batches' worth of episodes: one update each, oldest first
             stats = self.update(batch)
+            count = torch.zeros_like(batch.ready, dtype=torch.long) if count is None else count
             out = stats if out is None else {
                 k: torch.where(batch.ready, v, out[k]) if k in out else v for k, v in stats.items()}
             count += batch.ready.long()

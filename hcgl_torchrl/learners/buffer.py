@@ -112,7 +112,7 @@ class EpisodeBuffer:
     def counts(self) -> torch.Tensor:
         """Buffered complete episodes per run ``[R]``."""
         if self._ep is None:
-            return torch.zeros(self.n_runs, dtype=torch.long)
+            return torch.zeros(self.n_runs, dtype=torch.long)   # nothing buffered yet: on the CPU
         return torch.bincount(self._ep["run"], minlength=self.n_runs)
 
     # ------------------------------------------------------------------ adding
@@ -161,18 +161,19 @@ class EpisodeBuffer:
         ep, R, n = self._ep, self.n_runs, self.n
         P = ep["code"].shape[0]
         codes = [p["code"] for p in self._parts()]
-        tr_code = torch.cat(codes) if codes else torch.zeros(0, dtype=torch.long)
+        dev = ep["code"].device
+        tr_code = torch.cat(codes) if codes else torch.zeros(0, dtype=torch.long, device=dev)
         sorted_tr = torch.sort(tr_code).values
         count = (torch.searchsorted(sorted_tr, ep["code"], right=True)
                  - torch.searchsorted(sorted_tr, ep["code"]))
         usable = count == ep["length"]
         # rank of each usable episode inside its run, in arrival order
         bucket = torch.where(usable, ep["run"], torch.full_like(ep["run"], R))
-        order = torch.argsort(bucket * P + torch.arange(P))
+        order = torch.argsort(bucket * P + torch.arange(P, device=dev))
         per = torch.bincount(bucket, minlength=R + 1)
         start = torch.cumsum(per, 0) - per
         rank = torch.empty_like(order)
-        rank[order] = torch.arange(P) - start[bucket[order]]
+        rank[order] = torch.arange(P, device=dev) - start[bucket[order]]
         full = per[:R] // n                                       # complete batches per run
         k = int(full.max()) if limit is None else min(int(full.max()), int(limit))
         wave = rank // n                                          # the batch an episode belongs to
@@ -197,7 +198,7 @@ class EpisodeBuffer:
             idx = idx[perm]
             sel = {k_: v[idx] for k_, v in self._tr.items()}
             r_of = rank[tr_ep[idx]] - w * n
-            bounds = torch.searchsorted(w, torch.arange(k + 1)).tolist()
+            bounds = torch.searchsorted(w, torch.arange(k + 1, device=dev)).tolist()
             for j in range(k):
                 a, b = bounds[j], bounds[j + 1]
                 batches.append(self._dense({k_: v[a:b] for k_, v in sel.items()}, r_of[a:b], full > j))
@@ -222,7 +223,7 @@ class EpisodeBuffer:
 
         mask = dense(torch.ones_like(tr["step"], dtype=torch.bool), False)
         if self.discount == "decision":
-            k = torch.arange(T, dtype=torch.float64).expand(R, n, T)
+            k = torch.arange(T, dtype=torch.float64, device=slot.device).expand(R, n, T)
         else:
             ns = dense(tr["n_steps"]).double()
             k = torch.cumsum(ns, -1) - ns

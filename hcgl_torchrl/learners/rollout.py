@@ -120,7 +120,8 @@ class EpisodeRunner:
         the carried policy state ``[R, E, ...]`` (empty for a plain policy)."""
         env, B = self.env, tuple(self.env.batch_size)
         if self.generator is not None:
-            self.policy.generator.manual_seed(int(torch.randint(0, 2 ** 62, (), generator=self.generator)))
+            self.policy.generator.manual_seed(int(torch.randint(0, 2 ** 62, (), generator=self.generator,
+                                                                  device=self.generator.device)))
         td = env.reset()
         dtype = td["observation"].dtype
         st = {}

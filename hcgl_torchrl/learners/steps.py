@@ -28,7 +28,7 @@ class FixedStep(StepRule):
         self.lr = float(lr)
 
     def __call__(self, g):
-        return self.lr * g, torch.full(g.shape[:-1], self.lr, dtype=g.dtype)
+        return self.lr * g, torch.full(g.shape[:-1], self.lr, dtype=g.dtype, device=g.device)
 
     def __repr__(self):
         return f"FixedStep(lr={self.lr})"

@@ -78,7 +78,7 @@ def flat_layout(x: torch.Tensor, runs: torch.Tensor | None, n_runs: int, owner: 
         x = x.expand(R, *x.shape[1:])
     mid = x.shape[1:-1]
     xf = x.reshape(-1, x.shape[-1])
-    r = torch.arange(R).repeat_interleave(xf.shape[0] // R)
+    r = torch.arange(R, device=xf.device).repeat_interleave(xf.shape[0] // R)
     return xf, r, lambda y: y.reshape(R, *mid, *y.shape[1:])
 
 
@@ -100,7 +100,8 @@ class FlatParameters:
         return torch.cat([getattr(self, n).detach().reshape(self.n_runs, -1) for n in self._param_names], -1)
 
     def set_params(self, theta: torch.Tensor) -> None:
-        theta = torch.as_tensor(theta, dtype=self.dtype)
+        theta = torch.as_tensor(theta, dtype=self.dtype, device=getattr(self, self._param_names[0]).device
+                                if self._param_names else None)
         if theta.shape != (self.n_runs, self.n_params):
             raise ValueError(f"{type(self).__name__}.set_params: expected shape {[self.n_runs, self.n_params]} "
                              f"([R, n_params]), got {list(theta.shape)}")
@@ -208,4 +209,4 @@ class StochasticPolicy(ParametricPolicy):
         return a.reshape(-1, self.out_dim)
 
     def _randn(self, n: int, k: int) -> torch.Tensor:
-        return torch.randn(n, k, generator=self.generator, dtype=self.dtype)
+        return torch.randn(n, k, generator=self.generator, dtype=self.dtype, device=self.generator.device)

@@ -58,8 +58,9 @@ class _GaussianDistribution(FlatParameters, nn.Module):
         """``theta [R, *shape, P]`` (``shape`` a tuple or an int ``n``) from the own generator."""
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         n = math.prod(shape)
-        r = torch.arange(self.n_runs).repeat_interleave(n)
-        eps = torch.randn(r.shape[0], self.dim, generator=self.generator, dtype=self.dtype)
+        r = torch.arange(self.n_runs, device=self.mu.device).repeat_interleave(n)
+        eps = torch.randn(r.shape[0], self.dim, generator=self.generator, dtype=self.dtype,
+                          device=self.generator.device)
         s = self._scale_rows(r)
         theta = self.mu[r] + (s * eps if self.diag else (s @ eps.unsqueeze(-1)).squeeze(-1))
         return theta.reshape(self.n_runs, *shape, self.dim)

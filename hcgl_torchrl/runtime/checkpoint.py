@@ -28,8 +28,9 @@ __all__ = ["FORMAT", "VERSION", "RUNTIME_KEYS", "CheckpointError", "encode", "de
 FORMAT = "hcgl_torchrl.checkpoint"
 VERSION = 2
 #: Config keys that say how a run is executed, not what it computes: they may differ between the
-#: segments of a resumed run and are left out of the config hash.
-RUNTIME_KEYS = ("resume", "resume_epoch", "threads", "progress")
+#: segments of a resumed run and are left out of the config hash (``device``: a run resumes onto
+#: the device its command line names, docs/device.md).
+RUNTIME_KEYS = ("resume", "resume_epoch", "threads", "progress", "device")
 
 
 class CheckpointError(RuntimeError):
@@ -71,11 +72,12 @@ def encode(content: dict) -> bytes:
     return outer.getvalue()
 
 
-def decode(path: Path) -> dict:
-    """The content of the checkpoint file ``path``, checked; :class:`CheckpointError` says what is
-    wrong (the caller adds which file to use instead)."""
+def decode(path: Path, map_location="cpu") -> dict:
+    """The content of the checkpoint file ``path``, checked, its tensors on ``map_location`` (the
+    resumed run's device: a checkpoint written on one device loads onto another);
+    :class:`CheckpointError` says what is wrong (the caller adds which file to use instead)."""
     try:
-        outer = torch.load(path, weights_only=True)
+        outer = torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as err:
         raise CheckpointError(f"{path} holds pickled Python objects ({str(err).splitlines()[0][:120]}): a "
                               f"checkpoint of an earlier hcgl_torchrl version or another program's file; this "
@@ -93,7 +95,7 @@ def decode(path: Path) -> dict:
     if hashlib.sha256(payload).hexdigest() != outer.get("sha256"):
         raise CheckpointError(f"{path} is corrupted (its content does not match its sha256 checksum)")
     try:
-        return torch.load(io.BytesIO(payload), weights_only=True)
+        return torch.load(io.BytesIO(payload), weights_only=True, map_location=map_location)
     except pickle.UnpicklingError as err:
         raise CheckpointError(f"{path} holds Python objects, which this version's checkpoints never hold "
                               f"({str(err).splitlines()[-3][:160] if len(str(err).splitlines()) > 2 else err}); it was "
@@ -122,9 +124,10 @@ def intact_epochs(folder: Path, below: int | None = None) -> list[int]:
     return out
 
 
-def read(run_dir, epoch: int | None = None) -> dict:
-    """The checked content of ``run_dir``'s checkpoint of ``epoch`` (``None``: ``last.pt``); a
-    corrupted file's error names the newest intact earlier epoch and the ``resume_epoch=`` to use."""
+def read(run_dir, epoch: int | None = None, map_location="cpu") -> dict:
+    """The checked content of ``run_dir``'s checkpoint of ``epoch`` (``None``: ``last.pt``), its
+    tensors on ``map_location``; a corrupted file's error names the newest intact earlier epoch and
+    the ``resume_epoch=`` to use."""
     folder = Path(run_dir) / "checkpoints"
     path = folder / ("last.pt" if epoch is None else f"epoch_{epoch:04d}.pt")
     if not path.is_file():
@@ -132,7 +135,7 @@ def read(run_dir, epoch: int | None = None) -> dict:
         raise CheckpointError(f"no checkpoint at {path}" + (f" (the run has {', '.join(have)})" if have else
                               "; give the run directory of an earlier train.py run (it holds checkpoints/last.pt)"))
     try:
-        return decode(path)
+        return decode(path, map_location)
     except CheckpointError as err:
         if "corrupted" not in str(err):
             raise

@@ -100,6 +100,16 @@ def _factory(cfg: DictConfig, group: str, passed: dict):
     return target, call
 
 
+def _accepts(target, name: str) -> bool:
+    """Whether the factory ``target`` names has a parameter ``name`` (``**kwargs`` does not count: it
+    may pass the keyword on to something that does not take it)."""
+    try:
+        params = inspect.signature(_locate(target)).parameters
+    except (TypeError, ValueError, ImportError, AttributeError):
+        return False
+    return name in params and params[name].kind is not params[name].POSITIONAL_ONLY
+
+
 def _instantiate(cfg, group, target, call, **kwargs):
     try:
         return instantiate(cfg[group], **kwargs)
@@ -117,11 +127,20 @@ def make_env(cfg: DictConfig):
     R, E = cfg.runs, cfg.envs_per_run
     dtype = {None: None, "float32": torch.float32, "float64": torch.float64}[cfg.dtype]
     kwargs = {"batch_size": [R, E], "seed": cfg.seed, **({"dtype": dtype} if dtype is not None else {})}
+    device = cfg.get("device", "cpu")
+    from .device import resolve_device
+
+    resolve_device(device)                  # a CUDA request without CUDA: one line, before the env is built
+    if device != "cpu" or _accepts(OmegaConf.select(cfg, "env._target_"), "device"):
+        kwargs["device"] = device           # docs/device.md; a factory without `device` is refused off the CPU
     target, call = _factory(cfg, "env", kwargs)
     env = _instantiate(cfg, "env", target, call, **kwargs)
     if not isinstance(env, EnvBase):
         raise ValueError(f"env factory `{target}` returned a {type(env).__name__}, not a TorchRL EnvBase: wrap a "
                          f"gymnasium env as torchrl.envs.GymWrapper(env) (or build it with torchrl.envs.GymEnv)")
+    if env.device is not None and torch.device(env.device).type != torch.device(device).type:
+        raise ValueError(f"env factory `{target}` returned an env on {env.device}, but the config key `device` is "
+                         f"{device!r}: build the env on the `device` train passes")
     bs = list(env.batch_size)
     if bs not in ([R, E], [R * E]) and not (bs == [] and R * E == 1):
         raise ValueError(f"env factory `{target}` returned batch size {bs}; train needs [runs, envs_per_run] = "

@@ -95,10 +95,11 @@ class RunDir:
         atomic_write_bytes(self.path / CHECKPOINT, data)
 
     @staticmethod
-    def load_checkpoint(run_dir, epoch: int | None = None) -> dict:
+    def load_checkpoint(run_dir, epoch: int | None = None, map_location="cpu") -> dict:
         """The checked content of the last checkpoint of ``run_dir`` or, with ``epoch``, of that
-        epoch's (:func:`~.checkpoint.read`); :class:`CheckpointError` when it cannot be used."""
-        return checkpoint.read(run_dir, epoch)
+        epoch's (:func:`~.checkpoint.read`), its tensors on ``map_location``; :class:`CheckpointError`
+        when it cannot be used."""
+        return checkpoint.read(run_dir, epoch, map_location)
 
     # ------------------------------------------------------------------ transitions for irl/
     def save_transitions(self, batches, name: str = "transitions") -> Path | None:

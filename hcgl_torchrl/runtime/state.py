@@ -22,6 +22,7 @@ and the rebuilt one lacks (a transform's parent env, a cache) is left to be made
 from __future__ import annotations
 
 import enum
+import hashlib
 import functools
 import types
 import weakref
@@ -200,7 +201,11 @@ def _decode(fresh, saved: dict, tag, path, dec, loaded):
     if tag == "__generator__":
         if not isinstance(fresh, torch.Generator):
             raise StateMismatchError(path, f"a torch.Generator in the checkpoint, {type(fresh).__name__} here")
-        fresh.set_state(saved["__generator__"])
+        st = saved["__generator__"].cpu()        # a generator's state is a CPU byte tensor on every device
+        if st.numel() == fresh.get_state().numel():
+            fresh.set_state(st)
+        else:   # another device type's generator (a run resumed on another device): a stream seeded from it
+            fresh.manual_seed(int.from_bytes(hashlib.sha256(st.numpy().tobytes()).digest()[:8], "little") >> 1)
         return fresh
     if tag == "__np_generator__":
         if not isinstance(fresh, np.random.Generator):

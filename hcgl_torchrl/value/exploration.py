@@ -64,7 +64,7 @@ class _ScheduledModule(GreedyModule):
     def step(self, counts) -> None:
         """Advance the per-run counters by ``counts[unit]`` (``[R]``) or by a ``[R]`` tensor / int."""
         n = counts[self.schedule.unit] if isinstance(counts, dict) else counts
-        self.t += torch.as_tensor(n, dtype=torch.long)
+        self.t += torch.as_tensor(n, dtype=torch.long, device=self.t.device)
 
     def value(self) -> torch.Tensor:
         """The current parameter per run, ``[R]``."""
@@ -81,7 +81,7 @@ class _ScheduledModule(GreedyModule):
                          f"run dimension of size {self.n_runs}; pass [R, *B, A] values")
 
     def _uniform(self, shape, like):
-        return torch.rand(shape, generator=self.generator, dtype=like.dtype)
+        return torch.rand(shape, generator=self.generator, dtype=like.dtype, device=like.device)
 
     def get_extra_state(self):
         return {"generator": self.generator.get_state()}

@@ -61,11 +61,11 @@ class _Scratch:
     def __init__(self):
         self.bufs = {}
 
-    def get(self, slot: int, shape: tuple, dtype: torch.dtype) -> torch.Tensor:
+    def get(self, slot: int, shape: tuple, dtype: torch.dtype, device=None) -> torch.Tensor:
         n = math.prod(shape)
-        buf = self.bufs.get((slot, dtype))
+        buf = self.bufs.get((slot, dtype, device))
         if buf is None or buf.numel() < n:
-            buf = self.bufs[(slot, dtype)] = torch.empty(n, dtype=dtype)
+            buf = self.bufs[(slot, dtype, device)] = torch.empty(n, dtype=dtype, device=device)
         return buf[:n].view(shape)
 
     def __deepcopy__(self, memo):
@@ -95,7 +95,7 @@ def _layers(x, weights, biases, activation, scratch, save: bool):
     x1, hs, h = None, [], x
     for k in range(L - 1):
         shape = (R, N, weights[k].shape[2])
-        out = torch.empty(shape, dtype=h.dtype) if save else scratch.get(k % 2, shape, h.dtype)
+        out = torch.empty(shape, dtype=h.dtype, device=h.device) if save else scratch.get(k % 2, shape, h.dtype, h.device)
         if k == 0:
             x1 = torch.cat([x, x.new_ones(R, N, 1)], 2)
             torch.bmm(x1, torch.cat([weights[0], biases[0]], 1), out=out)
@@ -148,7 +148,7 @@ class _StackedMLPFunction(torch.autograd.Function):
                 gw[k] = torch.bmm(h_in.transpose(1, 2), g)
                 gb[k] = g.sum(1, keepdim=True)
             if k > 0:
-                gin = ctx.scratch.get(k % 2, h_in.shape, g.dtype)
+                gin = ctx.scratch.get(k % 2, h_in.shape, g.dtype, g.device)
                 torch.bmm(g, weights[k].transpose(1, 2), out=gin)
                 if ctx.activation == "relu":
                     compat.relu_grad_(gin, h_in)

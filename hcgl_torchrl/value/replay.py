@@ -62,7 +62,9 @@ class RunPartitionedWriter(Writer):
         return self.extend(data.unsqueeze(0))[0]
 
     def extend(self, data: TensorDictBase) -> torch.Tensor:
-        run = data.get(self.run_key).long().reshape(-1)
+        # the index machinery (cursors, sampler draws) lives on the CPU, whatever the storage's device:
+        # one device-to-host copy of the run indices per extend (docs/device.md, "Host syncs")
+        run = data.get(self.run_key).long().reshape(-1).cpu()
         if run.numel() and (int(run.min()) < 0 or int(run.max()) >= self.n_runs):
             raise ValueError(f"RunReplayBuffer: run index out of range [0, {self.n_runs}): got "
                              f"{int(run.min())}..{int(run.max())}")
@@ -70,7 +72,7 @@ class RunPartitionedWriter(Writer):
         run_s = run[order]
         per_run = torch.bincount(run_s, minlength=self.n_runs)
         first = torch.cumsum(per_run, 0) - per_run
-        rank = torch.arange(run_s.numel()) - first[run_s]
+        rank = torch.arange(run_s.numel(), device=run_s.device) - first[run_s]
         pos = (self._cursor[run_s] + rank) % self.capacity
         slot_s = run_s * self.capacity + pos
         slot = torch.empty_like(slot_s)
@@ -124,9 +126,9 @@ class RunStratifiedSampler(Sampler):
             raise RuntimeError(f"RunReplayBuffer: runs {torch.nonzero(counts == 0)[:, 0].tolist()} have no "
                                f"transitions yet; extend the buffer before sampling")
         b = batch_size // w.n_runs
-        u = torch.rand(w.n_runs, b, generator=self._rng)
+        u = torch.rand(w.n_runs, b, generator=self._rng, device=self._rng.device)
         pos = (u * counts.unsqueeze(1)).long().clamp(max=(counts - 1).unsqueeze(1))
-        return (pos + torch.arange(w.n_runs).unsqueeze(1) * w.capacity).reshape(-1), {}
+        return (pos + torch.arange(w.n_runs, device=pos.device).unsqueeze(1) * w.capacity).reshape(-1), {}
 
     def _empty(self):
         pass

@@ -230,7 +230,7 @@ class LossLearner:
             self.loss_module.value_estimator(batch)
         mb = self.batch_size
         for _ in range(self.epochs):
-            perm = torch.randperm(n, generator=self._perm)
+            perm = torch.randperm(n, generator=self._perm, device=self._perm.device)
             for j in range(0, n, mb):
                 last = self._step(batch[:, perm[j:j + mb]])
         return {**{k: float(v) for k, v in last.items()}, "updates": self.n_updates}

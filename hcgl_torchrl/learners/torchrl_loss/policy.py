@@ -35,23 +35,31 @@ class OwnedRNG:
     """A private stream for code that draws from the global torch RNG (TorchRL distributions and
     losses do): ``with rng: ...`` runs the block on this stream and restores the global state."""
 
-    def __init__(self, seed: int):
-        self.state = torch.Generator().manual_seed(int(seed)).get_state()
+    def __init__(self, seed: int, device="cpu"):
+        self.seed, self.device = int(seed), torch.device(device)
+        self.state = torch.Generator(device=self.device).manual_seed(self.seed).get_state()
         self._fork = None
 
+    def _move_to_device(self, device: torch.device) -> None:
+        """:func:`~hcgl_torchrl.runtime.device.move_to_device`: the stream of ``device``'s global RNG
+        (the one TorchRL draws from there), seeded with the seed; unchanged on the same device type."""
+        if torch.device(device).type != self.device.type:
+            self.__init__(self.seed, device)
+
     def __enter__(self):
-        self._fork = torch.random.fork_rng(devices=[])
+        cuda = self.device.type == "cuda"
+        self._fork = torch.random.fork_rng(devices=[self.device] if cuda else [], device_type=self.device.type)
         self._fork.__enter__()
-        torch.set_rng_state(self.state)
+        torch.cuda.set_rng_state(self.state, self.device) if cuda else torch.set_rng_state(self.state)
         return self
 
     def __exit__(self, *exc):
-        self.state = torch.get_rng_state()
+        self.state = torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else torch.get_rng_state()
         fork, self._fork = self._fork, None
         return fork.__exit__(*exc)
 
     def __getstate__(self):
-        return {"state": self.state.clone(), "_fork": None}
+        return {"seed": self.seed, "state": self.state.clone(), "_fork": None}
 
 
 def deterministic_now(module: nn.Module) -> bool:
@@ -112,7 +120,7 @@ class LossPolicy(nn.Module):
             a = self.actor(td).get(self.action_key)
             if not det and self.sigma > 0:
                 half = 1.0 if self.low is None else (self.high - self.low) / 2
-                a = a + self.sigma * half * torch.randn(a.shape, dtype=a.dtype)
+                a = a + self.sigma * half * torch.randn(a.shape, dtype=a.dtype, device=a.device)
             if self.low is not None:
                 a = torch.maximum(torch.minimum(a, self.high.to(a.dtype)), self.low.to(a.dtype))
             return a.to(x.dtype), {}
