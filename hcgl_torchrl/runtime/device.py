@@ -69,6 +69,25 @@ def _same(a: torch.device, b: torch.device) -> bool:
     return (a.index if a.index is not None else cur) == (b.index if b.index is not None else cur)
 
 
+def _move_tensor(t: torch.Tensor, device: torch.device) -> torch.Tensor:
+    """``t`` on ``device``, the same tensor object where torch allows it (``t.data = ...`` between CPU
+    and CUDA, as ``nn.Module.to`` does; else ``torch.utils.swap_tensors``), so that every holder of a
+    shared tensor (a block and its learner, an optimizer) sees it moved; a new tensor otherwise."""
+    new = t.detach().to(device)
+    try:
+        with torch.no_grad():
+            t.data = new
+        return t
+    except RuntimeError:                # a device whose tensors torch cannot assign in place (meta)
+        pass
+    new = nn.Parameter(new, t.requires_grad) if isinstance(t, nn.Parameter) else new
+    try:
+        torch.utils.swap_tensors(t, new)
+        return t
+    except RuntimeError:
+        return new
+
+
 def _torchrl_rb_types() -> tuple:
     from torchrl.data import ReplayBuffer
     from torchrl.data.replay_buffers import Sampler, Storage, Writer
@@ -107,11 +126,8 @@ def move_to_device(obj, device):
         return new
 
     def _move_new(o):
-        if isinstance(o, torch.Tensor):     # in place: every holder of a shared tensor sees it moved
-            if not _same(o.device, device):
-                with torch.no_grad():
-                    o.data = o.data.to(device)
-            return o
+        if isinstance(o, torch.Tensor):
+            return o if _same(o.device, device) else _move_tensor(o, device)
         if isinstance(o, torch.Generator):
             if _same(o.device, device):
                 return o
@@ -130,7 +146,7 @@ def move_to_device(obj, device):
         if isinstance(o, storage_t):
             if hasattr(o, "device") and o.device != "auto":
                 o.device = device
-            _walk_attrs(o)
+            _walk_attrs(o, keep_generators=True)
             return o
         if isinstance(o, dict):
             for k in list(o):
@@ -144,8 +160,12 @@ def move_to_device(obj, device):
         if isinstance(o, tuple):
             new = tuple(move(v) for v in o)
             return o if all(a is b for a, b in zip(new, o)) else (type(o)(*new) if hasattr(o, "_fields") else new)
-        if isinstance(o, nn.Module):
-            nn.Module.to(o, device)           # parameters and buffers, in place (not an override)
+        if isinstance(o, nn.Module):          # parameters and buffers, in place where torch can
+            for name, t in [*o.named_parameters(recurse=False), *o.named_buffers(recurse=False)]:
+                if t is not None:
+                    new = move(t)
+                    if new is not t:
+                        setattr(o, name, new)
         _walk_attrs(o, keep_generators=isinstance(o, rb))   # a replay buffer's generator: TorchRL draws on the CPU
         return o
 

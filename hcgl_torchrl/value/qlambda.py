@@ -92,9 +92,9 @@ class QLambdaLearner(ValueLearner):
         order = torch.argsort(row * (int(t.max()) + 1) + t)
         row_s = row[order]
         per_row = torch.bincount(row_s, minlength=self.n_runs * self.n_envs)
-        rank = torch.arange(row_s.numel()) - (torch.cumsum(per_row, 0) - per_row)[row_s]
+        rank = torch.arange(row_s.numel(), device=row_s.device) - (torch.cumsum(per_row, 0) - per_row)[row_s]
         K = int(per_row.max())
-        slot = torch.full((self.n_runs * self.n_envs, K), -1, dtype=torch.long)
+        slot = torch.full((self.n_runs * self.n_envs, K), -1, dtype=torch.long, device=row_s.device)
         slot[row_s, rank] = order
         return slot, K
 
@@ -108,12 +108,12 @@ class QLambdaLearner(ValueLearner):
         r_all = tr["reward"].reshape(M).to(W.dtype)
         term, local = tr["terminated"].reshape(M).bool(), tr["local_terminal"].reshape(M).bool()
         absorbing = term | local if cfg.local_terminal == "absorbing" else term
-        disc = (torch.full((M,), cfg.gamma, dtype=W.dtype) if cfg.target == "mdp"
+        disc = (torch.full((M,), cfg.gamma, dtype=W.dtype, device=W.device) if cfg.target == "mdp"
                 else cfg.gamma ** tr["n_steps"].reshape(M).to(W.dtype))
         last = tr["last"].reshape(M).bool()
         phi_all = self.qnet.phi(tr["state"])
         phin_all = self.qnet.phi(tr["next_state"])
-        abs_err = torch.zeros((), dtype=W.dtype)
+        abs_err = torch.zeros((), dtype=W.dtype, device=W.device)
         for k in range(K):
             idx = slot[:, k]
             valid = (idx >= 0).reshape(R, E)
