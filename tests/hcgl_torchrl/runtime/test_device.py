@@ -24,6 +24,7 @@ from torch.overrides import TorchFunctionMode
 
 from train_helpers import ROOT, cfg_for
 import train  # the repository root's train.py
+from hcgl_torchrl.train import check_resume_overrides
 from hcgl_torchrl.config import ConfigError
 from hcgl_torchrl.runtime.device import move_to_device, resolve_device
 from hcgl_torchrl.runtime.trainer import Trainer
@@ -286,6 +287,6 @@ def test_resume_may_name_another_device(tmp_path):
 
     assert "device" in RUNTIME_KEYS
     run_cfg = cfg_for(["+exp=smoke"])
-    train.check_resume_overrides(["device=cpu"], cfg_for(["+exp=smoke", "device=cpu"]), run_cfg, tmp_path)
+    check_resume_overrides(["device=cpu"], cfg_for(["+exp=smoke", "device=cpu"]), run_cfg, tmp_path)
     with pytest.raises(ConfigError, match=re.escape("only threads=, progress=, device= and resume_epoch= apply")):
-        train.check_resume_overrides(["seed=3"], cfg_for(["+exp=smoke", "seed=3"]), run_cfg, tmp_path)
+        check_resume_overrides(["seed=3"], cfg_for(["+exp=smoke", "seed=3"]), run_cfg, tmp_path)
