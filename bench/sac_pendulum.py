@@ -31,25 +31,26 @@ from hcgl_torchrl.learners.torchrl_loss import sac_learner  # noqa: E402
 from hcgl_torchrl.runtime.trainer import Trainer  # noqa: E402
 
 
-def make_env(R: int, seed: int):
-    """``[R]`` gymnasium vector env (one Pendulum-v1 per run); ``compile(env, runs=R)`` maps it to ``[R, 1]``."""
+def make_env(R: int, seed: int, device="cpu"):
+    """``[R]`` gymnasium vector env (one Pendulum-v1 per run); ``compile(env, runs=R)`` maps it to ``[R, 1]``.
+    ``device``: where TorchRL puts its outputs (gymnasium itself steps on the CPU)."""
     vec = gym.vector.SyncVectorEnv([lambda: gym.make("Pendulum-v1")] * R,
                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    env = GymWrapper(vec, device="cpu")
+    env = GymWrapper(vec, device=device)
     env.set_seed(seed)
     return env
 
 
-def run(R: int, seed: int, a) -> dict:
+def run(R: int, seed: int, a, device="cpu") -> dict:
     torch.set_num_threads(1)
     torch.manual_seed(seed)
-    env = make_env(R, seed)
+    env = make_env(R, seed, device)
     L = sac_learner(3, [-2.0], [2.0], R, hidden=tuple(a.hidden), seed=seed, alpha=a.alpha, lr=a.lr,
                     batch_size=a.batch_size, initial_size=a.initial_size, updates_per_decision=a.utd, gamma=0.99)
     g = ControlGraph()
     g.add("C", ControlBlock(L.policy, learner=L))
     g.data(STATE, "C").data("C", ACTION).reward(REWARD, "C")
-    agent = g.compile(env=env, runs=R)
+    agent = g.compile(env=env, runs=R).to(device)   # networks, optimisers, replay storage (docs/device.md)
     tr = Trainer(env, agent, train_episodes=a.train_episodes, eval_episodes=a.eval_episodes, steps_per_batch=50,
                  gamma=1.0)
     t0 = time.perf_counter()
