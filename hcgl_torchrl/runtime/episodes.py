@@ -29,14 +29,16 @@ class EpisodeTracker:
     Args:
         batch_size: the env batch shape ``[R, E]`` (runs first).
         gamma: the environment's discount for J.
+        device: the batches' device (the open episodes' sums are kept there; completed episodes
+            are host-side lists, read once per batch).
     """
 
-    def __init__(self, batch_size, gamma: float, dtype=torch.float64):
+    def __init__(self, batch_size, gamma: float, dtype=torch.float64, device=None):
         self.R, self.E = int(batch_size[0]), int(batch_size[1]) if len(batch_size) > 1 else 1
         self.gamma, self.dtype = float(gamma), dtype
         N = self.R * self.E
-        self._ret = torch.zeros(N, dtype=dtype)   # discounted return of the open episode
-        self._len = torch.zeros(N, dtype=torch.long)
+        self._ret = torch.zeros(N, dtype=dtype, device=device)   # discounted return of the open episode
+        self._len = torch.zeros(N, dtype=torch.long, device=device)
         self._t = 0                                 # steps seen (the open episode started at _t - _len)
         self.returns = [[] for _ in range(self.R)]      # completed episodes of each run, in end order
         self.lengths = [[] for _ in range(self.R)]
@@ -50,7 +52,7 @@ class EpisodeTracker:
         r = batch.get(("next", "reward"))[..., 0].reshape(-1, T).to(self.dtype)
         done = batch.get(("next", "done"))[..., 0].reshape(-1, T)
         N = r.shape[0]
-        ar = torch.arange(T).expand(N, T)
+        ar = torch.arange(T, device=done.device).expand(N, T)
         start = torch.zeros_like(done)
         start[:, 1:] = done[:, :-1]
         first_seg = torch.cumsum(start.long(), -1) == 0         # still the episode open at batch start
@@ -83,7 +85,7 @@ class EpisodeTracker:
     def first_started_done(self, n: int) -> bool:
         """Whether every run's first ``n`` episodes in start order have ended (an episode that
         started before every open one has ended, since each environment has one open episode)."""
-        open_keys = ((self._t - self._len) * self.E + torch.arange(self.R * self.E) % self.E).reshape(self.R, self.E)
+        open_keys = ((self._t - self._len) * self.E + torch.arange(self.R * self.E, device=self._len.device) % self.E).reshape(self.R, self.E)
         first_open = open_keys.min(-1).values.tolist()
         return all(sum(k < f for k in keys) >= n for keys, f in zip(self.starts, first_open))
 

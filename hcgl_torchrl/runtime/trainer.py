@@ -105,7 +105,7 @@ class Trainer:
         evaluation its first ``n_episodes`` to *start*, all ended (unbiased, see runtime/episodes)."""
         self.agent.train(learn)
         self.agent.reset_induced()
-        tracker = EpisodeTracker(self.tenv.batch_size, self.gamma)
+        tracker = EpisodeTracker(self.tenv.batch_size, self.gamma, device=self.tenv.device)
         stats: dict = {}
         kept = []
         if n_episodes == 0:
@@ -182,7 +182,9 @@ def _merge_stats(stats: dict) -> dict:
         keys = {k for s in items for k in s}
         merged = {}
         for k in sorted(keys):
-            vals = [v if torch.is_tensor(v) else torch.tensor(float(v)) for v in (s[k] for s in items if k in s)]
+            # on the host: the epoch's statistics go to metrics.csv and the logger (the phase's end)
+            vals = [v.detach().cpu() if torch.is_tensor(v) else torch.tensor(float(v))
+                    for v in (s[k] for s in items if k in s)]
             try:
                 stacked = torch.stack([v.to(torch.float64) for v in vals])
             except RuntimeError:

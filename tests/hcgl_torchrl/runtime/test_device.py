@@ -167,16 +167,18 @@ class UndevicedToMeta(TorchFunctionMode):
         return func(*args, **kwargs)
 
 
+def _probed(f):
+    def probed(*a, **k):
+        with UndevicedToMeta():
+            return f(*a, **k)
+
+    return probed
+
+
 def _under_probe(agent):
     """The graph's cycle, its terminal cycle and its learners' updates under :class:`UndevicedToMeta`."""
     for name in ("forward", "terminal_cycle", "learn"):
-        f = getattr(agent, name)
-
-        def probed(*a, _f=f, **k):
-            with UndevicedToMeta():
-                return _f(*a, **k)
-
-        setattr(agent, name, probed)
+        setattr(agent, name, _probed(getattr(agent, name)))
 
 
 def test_the_probe_catches_a_call_without_device():
@@ -188,11 +190,15 @@ def test_the_probe_catches_a_call_without_device():
 
 
 @pytest.mark.parametrize("overrides", [SHIP, PREY, GHAV], ids=["ship_small", "prey_predator_dqn", "ghavamzadeh_qlambda"])
-def test_every_tensor_the_cycle_and_the_learners_create_names_its_device(overrides):
+def test_every_tensor_the_cycle_and_the_learners_create_names_its_device(overrides, monkeypatch):
+    from hcgl_torchrl.runtime.episodes import EpisodeTracker
+
     cfg = cfg_for(overrides)
     env, agent = train.build(cfg)
     tr = Trainer(env, agent, train_episodes=4, eval_episodes=2, steps_per_batch=cfg.trainer.steps_per_batch)
     _under_probe(agent)
+    for name in ("update", "first_started_done"):    # the Trainer's per-batch episode bookkeeping too
+        monkeypatch.setattr(EpisodeTracker, name, _probed(getattr(EpisodeTracker, name)))
     res = tr.train_epoch(1)
     assert _learned(res.learner_stats)
     if overrides is GHAV:    # Q(lambda) learns from every transition
