@@ -95,13 +95,15 @@ def graph_env_steps_per_s(E: int, device: torch.device, seconds: float, T: int) 
 
 
 def train_run(overrides: list[str], device: torch.device) -> dict:
-    """``hcgl_torchrl.train.run`` of ``overrides`` with ``device=``: its summary's wall and env steps/s."""
+    """``hcgl_torchrl.train.run`` of ``overrides`` with ``device=`` (and the env's finite-action check
+    off, on both devices): its summary's wall and env steps/s."""
     from hydra import compose, initialize_config_dir
 
     from hcgl_torchrl.train import CONF_DIR, run
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[*overrides, f"device={device}", "progress=false"])
+        cfg = compose(config_name="config", overrides=[*overrides, f"device={device}", "progress=false",
+                                                       "+env.check_finite=false"])   # no per-step host sync
     with tempfile.TemporaryDirectory(prefix="hcgl_bench_device_") as d:
         t0 = time.perf_counter()
         s = run(cfg, Path(d) / "run")

@@ -25,7 +25,7 @@ from torch import nn
 
 from ..config.fields import ConfigError
 
-__all__ = ["DEVICE_FORMS", "resolve_device", "move_to_device"]
+__all__ = ["DEVICE_FORMS", "resolve_device", "move_to_device", "seed_from_state"]
 
 #: The forms the ``device`` key takes.
 DEVICE_FORMS = ("cpu", "cuda", "cuda:N", "mps")
@@ -57,6 +57,15 @@ def resolve_device(value, key: str = "device") -> torch.device:
         raise ConfigError(key, f"config key `{key}` = {value!r} is not available: torch sees no MPS device here "
                                f"(Apple silicon with an MPS build of torch); run with {key}=cpu")
     return dev
+
+
+def seed_from_state(state: torch.Tensor) -> int:
+    """A seed derived from a generator state (a byte tensor): how a saved stream of another device type
+    continues here (a CPU Mersenne-Twister state cannot be loaded into a CUDA Philox generator, nor
+    the other way round), the same seed for the same state."""
+    import hashlib
+
+    return int.from_bytes(hashlib.sha256(state.cpu().numpy().tobytes()).digest()[:8], "little") >> 1
 
 
 def _same(a: torch.device, b: torch.device) -> bool:

@@ -22,7 +22,6 @@ and the rebuilt one lacks (a transform's parent env, a cache) is left to be made
 from __future__ import annotations
 
 import enum
-import hashlib
 import functools
 import types
 import weakref
@@ -205,7 +204,9 @@ def _decode(fresh, saved: dict, tag, path, dec, loaded):
         if st.numel() == fresh.get_state().numel():
             fresh.set_state(st)
         else:   # another device type's generator (a run resumed on another device): a stream seeded from it
-            fresh.manual_seed(int.from_bytes(hashlib.sha256(st.numpy().tobytes()).digest()[:8], "little") >> 1)
+            from .device import seed_from_state
+
+            fresh.manual_seed(seed_from_state(st))
         return fresh
     if tag == "__np_generator__":
         if not isinstance(fresh, np.random.Generator):

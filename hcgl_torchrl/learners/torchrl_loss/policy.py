@@ -59,7 +59,19 @@ class OwnedRNG:
         return fork.__exit__(*exc)
 
     def __getstate__(self):
-        return {"seed": self.seed, "state": self.state.clone(), "_fork": None}
+        return {"seed": self.seed, "device": self.device, "state": self.state.clone(), "_fork": None}
+
+    def __setstate__(self, state):
+        """A saved stream (a copy, a checkpoint loaded onto any device): a stream of another device
+        type continues as one seeded from it (:func:`~hcgl_torchrl.runtime.device.seed_from_state`)."""
+        from ...runtime.device import seed_from_state
+
+        self.__dict__.update(state)
+        self.device = torch.device(self.__dict__.get("device") or "cpu")
+        st = self.state.cpu()
+        if st.numel() != torch.Generator(device=self.device).get_state().numel():
+            st = torch.Generator(device=self.device).manual_seed(seed_from_state(st)).get_state()
+        self.state = st
 
 
 def deterministic_now(module: nn.Module) -> bool:

@@ -296,3 +296,19 @@ def test_resume_may_name_another_device(tmp_path):
     check_resume_overrides(["device=cpu"], cfg_for(["+exp=smoke", "device=cpu"]), run_cfg, tmp_path)
     with pytest.raises(ConfigError, match=re.escape("only threads=, progress=, device= and resume_epoch= apply")):
         check_resume_overrides(["seed=3"], cfg_for(["+exp=smoke", "seed=3"]), run_cfg, tmp_path)
+
+
+def test_owned_rng_state_of_another_device_type_reseeds_deterministically():
+    from hcgl_torchrl.learners.torchrl_loss.policy import OwnedRNG
+
+    def draws(rng):
+        with rng:
+            return torch.rand(3)
+
+    a, b = OwnedRNG(1), OwnedRNG(1)
+    a.__setstate__({**a.__getstate__(), "state": torch.arange(16, dtype=torch.uint8)})   # a CUDA stream's state
+    b.__setstate__({**b.__getstate__(), "state": torch.arange(16, dtype=torch.uint8)})
+    assert torch.equal(draws(a), draws(b))
+    same = OwnedRNG(1)
+    same.__setstate__(OwnedRNG(1).__getstate__())          # same device type: the stream itself
+    assert torch.equal(draws(same), draws(OwnedRNG(1)))
