@@ -97,6 +97,11 @@ def _move_tensor(t: torch.Tensor, device: torch.device) -> torch.Tensor:
         return new
 
 
+def _generator_on(device: torch.device, seed: int) -> torch.Generator:
+    """A generator on ``device`` seeded with ``seed`` (the one a moved generator is replaced by)."""
+    return torch.Generator(device=device).manual_seed(seed)
+
+
 def _torchrl_rb_types() -> tuple:
     from torchrl.data import ReplayBuffer
     from torchrl.data.replay_buffers import Sampler, Storage, Writer
@@ -138,9 +143,7 @@ def move_to_device(obj, device):
         if isinstance(o, torch.Tensor):
             return o if _same(o.device, device) else _move_tensor(o, device)
         if isinstance(o, torch.Generator):
-            if _same(o.device, device):
-                return o
-            return torch.Generator(device=device).manual_seed(o.initial_seed())
+            return o if _same(o.device, device) else _generator_on(device, o.initial_seed())
         if isinstance(o, TensorDictBase) and not isinstance(o, nn.Module):
             return o if o.device is not None and _same(o.device, device) else o.to(device)
         hook = getattr(o, "_move_to_device", None)

@@ -312,3 +312,47 @@ def test_owned_rng_state_of_another_device_type_reseeds_deterministically():
     same = OwnedRNG(1)
     same.__setstate__(OwnedRNG(1).__getstate__())          # same device type: the stream itself
     assert torch.equal(draws(same), draws(OwnedRNG(1)))
+
+
+def _sac_agent():
+    from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph
+    from hcgl_torchrl.learners.torchrl_loss import sac_learner
+
+    L = sac_learner(3, [-2.0], [2.0], 2, hidden=(8,), seed=0, batch_size=8, initial_size=30, gamma=0.99)
+    g = ControlGraph()
+    g.add("C", ControlBlock(L.policy, learner=L))
+    g.data(STATE, "C").data("C", ACTION).reward(REWARD, "C")
+    sys.path.insert(0, str(ROOT / "bench"))
+    import sac_pendulum
+
+    return g.compile(env=sac_pendulum.make_env(2, 0), runs=2)
+
+
+@pytest.mark.parametrize("which", ["ship_small_hcgl", "prey_predator_dqn", "ghavamzadeh_qlambda", "sac_loss"])
+def test_move_to_device_leaves_no_tensor_of_an_agent_behind(which, monkeypatch):
+    """Moved onto ``meta`` (generators stand in on the CPU: meta has none), after a short training
+    phase (buffers filled, optimisers stepped), every tensor the agent holds is on ``meta``, except
+    the replay buffers' CPU index machinery and RNG states (CPU byte tensors on every device)."""
+    import hcgl_torchrl.runtime.device as D
+    from hcgl_torchrl.learners.torchrl_loss.policy import OwnedRNG
+
+    if which == "sac_loss":
+        agent = _sac_agent()
+    else:
+        cfg = cfg_for({"ship_small_hcgl": SHIP, "prey_predator_dqn": PREY, "ghavamzadeh_qlambda": GHAV}[which])
+        env, agent = train.build(cfg)
+        Trainer(env, agent, train_episodes=2, eval_episodes=1, steps_per_batch=cfg.trainer.steps_per_batch
+                ).train_epoch(1)
+    made = []
+    monkeypatch.setattr(D, "_generator_on", lambda device, seed: made.append(seed) or torch.Generator().manual_seed(seed))
+    monkeypatch.setattr(OwnedRNG, "_move_to_device", lambda self, device: None)
+    move_to_device(agent, "meta")
+
+    def cpu_ok(path):
+        return any(s in path for s in ("._writer.", "._sampler.")) or path.endswith(("rng.state", "._rng"))
+
+    found = _tensors_and_generators(agent)
+    tensors = [(p, t) for p, t in found if isinstance(t, torch.Tensor)]
+    left = [(p, t.device) for p, t in tensors if t.device != torch.device("meta") and not cpu_ok(p)]
+    assert len(tensors) > 5 and not left, left[:8]
+    assert made    # the agent's own generators were re-made
