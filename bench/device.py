@@ -143,8 +143,8 @@ def measure(item: str, device: torch.device, a) -> dict:
             ["+exp=ship_steering_small", *(q if a.quick else ["runs=100", f"trainer.epochs={a.ship_epochs}"])], device)
     elif item == "prey_predator":
         q = ["envs_per_run=8", "trainer.train_episodes=8", "trainer.eval_episodes=4", "+env.horizon=100"]
-        out["quick" if a.quick else "epoch1"] = train_run(["+exp=prey_predator", "trainer.epochs=1", f"threads={a.threads}",
-                                   *(q if a.quick else [])], device)
+        out["quick" if a.quick else "epoch1"] = train_run(
+            ["+exp=prey_predator", "trainer.epochs=1", f"threads={a.threads}", *(q if a.quick else [])], device)
     elif item == "sac":
         out["pendulum_R4"] = sac_run(device, a.quick)
     for k, v in out.items():

@@ -123,13 +123,13 @@ class EpisodeRunner:
             self.policy.generator.manual_seed(int(torch.randint(0, 2 ** 62, (), generator=self.generator,
                                                                   device=self.generator.device)))
         td = env.reset()
-        dtype = td["observation"].dtype
+        dtype, dev = td["observation"].dtype, td["observation"].device
         st = {}
         if self.stateful:
-            st = {k: torch.full((*B, *c.shape), c.default, dtype=c.dtype or dtype)
+            st = {k: torch.full((*B, *c.shape), c.default, dtype=c.dtype or dtype, device=dev)
                   for k, c in self.policy.carried().items()}
-            st = self.policy.begin_episode(st, torch.ones(*B, 1, dtype=torch.bool))
-        alive = torch.ones((*B, 1), dtype=torch.bool)
+            st = self.policy.begin_episode(st, torch.ones(*B, 1, dtype=torch.bool, device=dev))
+        alive = torch.ones((*B, 1), dtype=torch.bool, device=dev)
         keys = ("x", "u", "r", "x2", "term", "trunc", "alive")
         rec = tuple([] for _ in keys)
         for _ in range(self.max_steps):
@@ -184,39 +184,42 @@ class EpisodeRunner:
     def _induced(self, rec, st) -> InducedData:
         R, E, T = rec["alive"].shape
         valid = rec["alive"]
+        dev = valid.device
         done = rec["term"] | rec["trunc"]
         cut = torch.zeros_like(done)
         cut[..., -1] = True
         last = valid & (done | cut)
         trunc = rec["trunc"] | (cut & ~done)
         if bool(valid.all()):                                        # (r, e, t), C order
-            idx = torch.stack(torch.meshgrid(torch.arange(R), torch.arange(E), torch.arange(T),
-                                             indexing="ij"), -1).reshape(-1, 3)
+            ar = lambda n: torch.arange(n, device=dev)  # noqa: E731
+            idx = torch.stack(torch.meshgrid(ar(R), ar(E), ar(T), indexing="ij"), -1).reshape(-1, 3)
             sel = lambda v: v.reshape(R * E * T, *v.shape[3:])  # noqa: E731
         else:
             idx = valid.nonzero()
             sel = lambda v: v[valid]  # noqa: E731
         M = idx.shape[0]
         bidx = idx[:, :2]
-        ep_id = torch.full((M,), self.n_waves, dtype=torch.long)
+        ep_id = torch.full((M,), self.n_waves, dtype=torch.long, device=dev)
         trans = {
             "batch_index": bidx, "run": bidx[:, 0], "t": idx[:, 2],
             "state": sel(rec["x"]), "action": sel(rec["u"]), "reward": sel(rec["r"]),
-            "next_state": sel(rec["x2"]), "local_terminal": torch.zeros(M, dtype=torch.bool),
+            "next_state": sel(rec["x2"]), "local_terminal": torch.zeros(M, dtype=torch.bool, device=dev),
             "terminated": sel(rec["term"]), "truncated": sel(trunc), "last": sel(last),
-            "n_steps": torch.ones(M, dtype=torch.long), "episode": ep_id, "step": idx[:, 2],
+            "n_steps": torch.ones(M, dtype=torch.long, device=dev), "episode": ep_id, "step": idx[:, 2],
         }
         if st:
             trans["policy"] = TensorDict({k: v[bidx[:, 0], bidx[:, 1]] for k, v in st.items()}, batch_size=[M])
-        disc = self.gamma ** torch.arange(T, dtype=rec["r"].dtype)
+        disc = self.gamma ** torch.arange(T, dtype=rec["r"].dtype, device=dev)
         ret = (rec["r"][..., 0] * disc * valid).sum(-1).reshape(-1)
-        eb = torch.stack(torch.meshgrid(torch.arange(R), torch.arange(E), indexing="ij"), -1).reshape(-1, 2)
+        eb = torch.stack(torch.meshgrid(torch.arange(R, device=dev), torch.arange(E, device=dev), indexing="ij"),
+                         -1).reshape(-1, 2)
         lf = last.float().argmax(-1).reshape(-1)                     # index of each episode's last step
         flat = lambda v: v.reshape(R * E, T).gather(1, lf.unsqueeze(-1))[:, 0]  # noqa: E731
         episodes = TensorDict({
-            "batch_index": eb, "run": eb[:, 0], "episode": torch.full((R * E,), self.n_waves, dtype=torch.long),
+            "batch_index": eb, "run": eb[:, 0],
+            "episode": torch.full((R * E,), self.n_waves, dtype=torch.long, device=dev),
             "return": ret, "length": valid.sum(-1).reshape(-1), "terminated": flat(rec["term"]),
-            "truncated": flat(trunc), "local_terminal": torch.zeros(R * E, dtype=torch.bool),
+            "truncated": flat(trunc), "local_terminal": torch.zeros(R * E, dtype=torch.bool, device=dev),
         }, batch_size=[R * E])
         self.n_waves += 1
         return InducedData(self.block, TensorDict(trans, batch_size=[M]), episodes)

@@ -189,7 +189,8 @@ def test_the_probe_catches_a_call_without_device():
         assert (x + torch.arange(3, device=x.device)).device == CPU
 
 
-@pytest.mark.parametrize("overrides", [SHIP, PREY, GHAV], ids=["ship_small", "prey_predator_dqn", "ghavamzadeh_qlambda"])
+@pytest.mark.parametrize("overrides", [SHIP, PREY, GHAV],
+                         ids=["ship_small", "prey_predator_dqn", "ghavamzadeh_qlambda"])
 def test_every_tensor_the_cycle_and_the_learners_create_names_its_device(overrides, monkeypatch):
     from hcgl_torchrl.runtime.episodes import EpisodeTracker
 
@@ -344,7 +345,8 @@ def test_move_to_device_leaves_no_tensor_of_an_agent_behind(which, monkeypatch):
         Trainer(env, agent, train_episodes=2, eval_episodes=1, steps_per_batch=cfg.trainer.steps_per_batch
                 ).train_epoch(1)
     made = []
-    monkeypatch.setattr(D, "_generator_on", lambda device, seed: made.append(seed) or torch.Generator().manual_seed(seed))
+    monkeypatch.setattr(D, "_generator_on",
+                        lambda device, seed: made.append(seed) or torch.Generator().manual_seed(seed))
     monkeypatch.setattr(OwnedRNG, "_move_to_device", lambda self, device: None)
     move_to_device(agent, "meta")
 
