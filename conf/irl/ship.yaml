@@ -46,10 +46,22 @@ constraints:
   hessian:
     eps: 0.05
     solver: cuts
-    # cuts: seconds for its feasibility LP and for its cutting-plane loop (then it counts as failed)
-    time_limit_s: 30
+    # cuts: its loops stop on iterations and tolerances only, so the answer is the same on any machine.
+    # max_iter: cutting-plane QPs (a reachable bound not met by then is an error, retried per on_infeasible
+    # and reported in status); lp_max_iter: iterations of the feasibility LP (at the cap its best iterate is
+    # used, reported in status); tol: how far above the bound lambda_max may end.
+    max_iter: 200
+    lp_max_iter: 300
+    tol: 1.0e-6
+    # a safety net, not a stopping rule: a loop still running after this many seconds raises an error
+    # naming this key (raise it on a slow machine; it never changes an answer)
+    time_limit_s: 600
   curvature:
     eps: 0.025
+    # one SLSQP run of at most max_iter iterations from the best feasible point on the segments from the
+    # unconstrained optimum to the vertices (irl/phase2/curvature.py); status says how the bound was met
+    # (slsqp / segment) and whether the cap was reached
+    max_iter: 200
   on_infeasible: relax
   relax_fraction: 0.5
 # CSI / SCIRL: uniform action bins over [-pi/12, pi/12], the large-margin classifier's L2 weight and

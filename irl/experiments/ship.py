@@ -42,7 +42,7 @@ from ..data import Demonstrations
 from ..errors import IRLSolverError
 from ..features import StateFeatures, active_features, feature_returns, features_at, time_chunk
 from ..phase2 import solve_some_irl, some_irl_terms
-from ..phase2.hessian_cuts import hessian_cuts
+from ..phase2.hessian_cuts import IterationCapError, hessian_cuts
 from .common import env_seed, generator, solve_or_relax, stats
 from .config import _need
 from .ship_data import PeakRSS, fix_malloc_threshold
@@ -86,7 +86,11 @@ def check_ship_config(c: dict) -> None:
     _need(c, "reward_features.n", lambda v: isinstance(v, list) and len(v) == 2 and all(_int(n) for n in v), "two positive ints")
     for k in ("hessian", "curvature"):
         _need(c, f"constraints.{k}.eps", _pos, "a positive number")
-    _need(c, "constraints.hessian.time_limit_s", _pos, "a positive number of seconds")
+    _need(c, "constraints.hessian.time_limit_s", _pos, "a positive number of seconds (a safety net that raises)")
+    _need(c, "constraints.hessian.max_iter", _int, "a positive int (cutting-plane QP iterations)")
+    _need(c, "constraints.hessian.lp_max_iter", _int, "a positive int (feasibility LP iterations)")
+    _need(c, "constraints.hessian.tol", _pos, "a positive tolerance on lambda_max")
+    _need(c, "constraints.curvature.max_iter", _int, "a positive int (SLSQP iterations)")
     _need(c, "constraints.hessian.solver", lambda v: v in ("cuts", "sdp"),
           "cuts (cutting planes, irl/phase2/hessian_cuts.py) or sdp (cvxpy, irl/phase2/solvers.py)")
     _need(c, "constraints.on_infeasible", lambda v: v in ("relax", "skip", "raise"), "relax, skip or raise")
@@ -158,27 +162,40 @@ def _recover(method, c, demos, terminated, theta, mean, cov, pfeat, feats, bins)
             return act.expand(solve_some_irl(M, None, Pa, **tol).omega), "ok"
         pc = c["constraints"]
         if con == "hessian" and pc["hessian"]["solver"] == "cuts":
-            lim = float(pc["hessian"]["time_limit_s"])
-            solve = lambda e: act.expand(torch.as_tensor(hessian_cuts(M, H, e, time_limit=lim),  # noqa: E731
-                                                         dtype=torch.float64))
+            ph = pc["hessian"]
+            kw = dict(tol=float(ph["tol"]), max_iter=int(ph["max_iter"]), lp_max_iter=int(ph["lp_max_iter"]),
+                      time_limit=float(ph["time_limit_s"]))
+
+            def solve(e):
+                try:
+                    sol = hessian_cuts(M, H, e, **kw)
+                except TimeoutError as err:      # the safety net: name the key that set it
+                    raise TimeoutError(f"irl.constraints.hessian.time_limit_s: {err}") from None
+                return act.expand(torch.as_tensor(sol.omega, dtype=torch.float64)), sol.describe()
         else:
-            solve = lambda e: act.expand(solve_some_irl(M, H, Pa, con, e, **tol).omega)  # noqa: E731
+            def solve(e):
+                est = solve_some_irl(M, H, Pa, con, e, **tol, max_iter=int(pc["curvature"]["max_iter"]))
+                return act.expand(est.omega), est.info.get("solver_status", "sdp")
         seen = []
 
-        def tracked(e):                      # keep the solver's lowest reachable value for the report
+        def tracked(e):                      # keep the solver's lowest reachable value and caps for the report
             try:
                 return solve(e)
             except IRLSolverError as err:
-                seen.append(err.best)
+                seen.append(err)
                 raise
 
-        w, used, status = solve_or_relax(tracked, float(pc[con]["eps"]), pc["on_infeasible"], float(pc["relax_fraction"]))
+        out, used, status = solve_or_relax(tracked, float(pc[con]["eps"]), pc["on_infeasible"], float(pc["relax_fraction"]))
         what = "lambda_max" if con == "hessian" else "curvature"
         if status == "relaxed":
             status += f" to {what} <= {-used:.3g}"
-        if seen and seen[0] is not None:
-            status += f" (lowest reachable {what} {seen[0]:.3g})"
-        return (torch.full((feats.n_features,), float("nan"), dtype=torch.float64) if w is None else w), status
+        if seen and seen[0].best is not None:
+            status += f" (lowest reachable {what} {seen[0].best:.3g})"
+        if seen and isinstance(seen[0], IterationCapError):
+            status += f" (first solve: iteration cap max_iter = {seen[0].iterations} reached)"
+        if out is None:
+            return torch.full((feats.n_features,), float("nan"), dtype=torch.float64), status
+        return out[0], f"{status}; {out[1]}"
     cl = c["classifiers"]
     data = step_data(demos, bins, terminated)
     if method == "csi":
@@ -282,7 +299,7 @@ def run_ship(c: dict, seed: int, log=print):
                 ms.append(mem)
                 st.append(s)
                 runs.append((m, N, r, w))
-            timing[m][str(N)] = {"mean_s": sum(ts) / len(ts), "max_s": max(ts)}
+            timing[m][str(N)] = {"mean_s": sum(ts) / len(ts), "max_s": max(ts), "per_set_s": ts}
             memory[m][str(N)] = {"peak_rss_mib": None if None in ms else max(ms) / 2 ** 20}
             status[m][str(N)] = st
         log(f"irl_ship N={N:<5d} steps/set {int(sets[0][0].lengths.sum()):6d}  " + "  ".join(

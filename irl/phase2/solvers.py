@@ -3,8 +3,9 @@
 * :func:`simplex_qp`: ``min ||M omega||^2`` (GIRL, plain SOME-IRL; convex QP, ``cvxpy`` + Clarabel);
 * :func:`hessian_sdp`: the same with ``lambda_max(sum_k omega_k H_k) <= -eps`` (eq. 5.6 with the soft
   threshold; an SDP, ``cvxpy`` + Clarabel, SCS as fall-back);
-* :func:`curvature_slsqp`: the same with ``g(omega)' H(omega) g(omega) <= K < 0``, ``g = M omega`` (eq.
-  5.7; cubic and non-convex: scipy's SLSQP started from the unconstrained optimum, as *(orig)*);
+* the curvature heuristic (eq. 5.7) is :func:`irl.phase2.curvature.curvature_slsqp`, the Hessian
+  constraint for many policy parameters :func:`irl.phase2.hessian_cuts.hessian_cuts`; both return a
+  :class:`ConstrainedSolution` (the weights and how the constraint was met);
 * :func:`em_slsqp`: EM-IRL's ``min (mu_hat(omega) - mu)' Sigma^-1 (mu_hat(omega) - mu)`` (eq. 5.10,
   non-convex: SLSQP from the simplex centre, as *(orig)*).
 
@@ -16,14 +17,32 @@ constraint and what to relax.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
 from ..errors import IRLSolverError
 
-__all__ = ["simplex_qp", "hessian_sdp", "min_lambda_max", "curvature_slsqp", "em_slsqp", "project_simplex"]
+__all__ = ["simplex_qp", "hessian_sdp", "min_lambda_max", "em_slsqp", "project_simplex", "ConstrainedSolution"]
 
 _CACHE: dict = {}
+
+
+@dataclass(frozen=True)
+class ConstrainedSolution:
+    """A constrained phase-2 solve: ``omega [K]`` on the simplex; ``status``, how the constraint was met
+    (a short tag such as ``unconstrained``, ``slsqp``, ``segment``, ``cuts``); ``iterations``, the
+    solver's iterations; ``message``, the same in words (iteration caps included)."""
+
+    omega: np.ndarray
+    status: str
+    iterations: int
+    message: str = ""
+
+    def describe(self) -> str:
+        """``status`` and ``message`` in one line (for a sweep's ``status`` entry)."""
+        return f"{self.status}: {self.message}" if self.message else self.status
 _OK = ("optimal", "optimal_inaccurate")
 
 
@@ -148,66 +167,6 @@ def hessian_sdp(M, H, eps: float) -> np.ndarray:
         f"the Hessian constraint lambda_max(H(omega)) <= -{eps:g} is infeasible (status {status!r}): the lowest "
         f"largest eigenvalue reachable on the simplex is {best:.4g} (at omega = {np.round(at, 4).tolist()}); "
         f"relax it: {hint}", "hessian", best)
-
-
-def _curvature(M, H, w):
-    g = M @ w
-    Hw = np.einsum("k,kpq->pq", w, H)
-    c = float(g @ Hw @ g)
-    dc = 2.0 * (M.T @ (Hw @ g)) + np.einsum("p,kpq,q->k", g, H, g)
-    return c, dc
-
-
-def _slsqp(fun, start, cons, K, max_iter):
-    from scipy.optimize import minimize
-
-    return minimize(fun, start, jac=True, method="SLSQP", bounds=[(0.0, 1.0)] * K, constraints=cons,
-                    options={"maxiter": max_iter, "ftol": 1e-12})
-
-
-def curvature_slsqp(M, H, bound: float, w0=None, max_iter: int = 500) -> np.ndarray:
-    """``argmin ||M omega||^2`` on the simplex s.t. ``g' H(omega) g <= bound`` (``bound < 0``), by SLSQP
-    started from ``w0`` (the unconstrained optimum by default).  At the unconstrained optimum ``g = 0``
-    and the constraint's gradient vanishes, so if that start does not reach a feasible point the
-    solver restarts from the midpoints between ``w0`` and each vertex and from the centre, and keeps
-    the feasible result of lowest objective."""
-    M, H = _np(M), _np(H)
-    P, K = M.shape
-    if not bound < 0:
-        raise ValueError(f"the curvature bound K must be negative (K = -eps), got {bound}")
-    w0 = simplex_qp(M) if w0 is None else np.asarray(w0, np.float64)
-    if _curvature(M, H, w0)[0] <= bound:
-        return project_simplex(w0)
-    Q = M.T @ M / max(np.linalg.norm(M) ** 2, 1e-300)
-    obj = lambda w: (float(w @ Q @ w), 2.0 * Q @ w)  # noqa: E731
-    ones = {"type": "eq", "fun": lambda w: np.sum(w) - 1.0, "jac": lambda w: np.ones_like(w)}
-    cons = [ones, {"type": "ineq", "fun": lambda w: bound - _curvature(M, H, w)[0],
-                   "jac": lambda w: -_curvature(M, H, w)[1]}]
-    eye = np.eye(K)
-    starts = [w0] + [0.5 * (w0 + eye[k]) for k in range(K)] + [np.full(K, 1.0 / K)]
-    best, lowest = None, np.inf
-    for i, start in enumerate(starts):
-        omega = project_simplex(_slsqp(obj, start, cons, K, max_iter).x)
-        c = _curvature(M, H, omega)[0]
-        lowest = min(lowest, c)
-        if c <= bound + 1e-6 * abs(bound) and (best is None or obj(omega)[0] < obj(best)[0]):
-            best = omega
-        if best is not None and i == 0:
-            break                                    # the local solution from the unconstrained optimum
-    if best is not None:
-        return best
-    # how low can the curvature go? (a diagnostic for the error and for callers that relax the bound)
-    for start in starts:
-        lowest = min(lowest, _curvature(M, H, project_simplex(
-            _slsqp(lambda w: _curvature(M, H, w), start, [ones], K, max_iter).x))[0])
-    hint = (f"move K toward 0 (lower irl.curvature.eps below {-lowest:.3g})" if lowest < 0 else
-            "no weights give a negative curvature along the gradient; add trajectories or change the reward "
-            "features")
-    raise IRLSolverError(
-        f"the curvature constraint g(omega)' H(omega) g(omega) <= K = {bound:g} could not be met by SLSQP from "
-        f"the unconstrained optimum or {len(starts) - 1} other starts; the lowest curvature reached on the simplex "
-        f"is {lowest:.4g}; relax it: {hint}, add trajectories, or use the Hessian constraint", "curvature",
-        float(lowest))
 
 
 def em_slsqp(theta, Phi, mean, precision, beta: float = 1.0, max_iter: int = 600) -> np.ndarray:

@@ -9,7 +9,8 @@ simplex.  ``constraint=``:
 * ``"hessian"``: ``lambda_max(H(omega)) <= -eps`` (eq. 5.6 with the soft threshold, an SDP; *orig*
   ``eps = 0.05``);
 * ``"curvature"``: ``g'Hg <= -eps`` (eq. 5.7 with ``K = -eps``; *orig* ``eps = 0.025``), solved locally
-  from the unconstrained optimum.
+  with a bounded number of SLSQP runs (:mod:`.curvature`); the estimate's ``info["solver_status"]``
+  says how the bound was met.
 
 The variance of ``p(theta | rho)`` is fixed (§5.4.1): ``rho`` is the mean only.  Reward features that
 are constant across trajectories or never reached are dropped first (*orig*) and get weight 0.
@@ -21,7 +22,8 @@ import torch
 from ..features import active_features
 from .gradients import gaussian_score, pgpe_gradient, pgpe_hessian
 from .result import RewardEstimate, diagnostics
-from .solvers import curvature_slsqp, hessian_sdp, simplex_qp
+from .curvature import curvature_slsqp
+from .solvers import hessian_sdp, simplex_qp
 
 __all__ = ["CONSTRAINTS", "DEFAULT_EPS", "some_irl_terms", "solve_some_irl", "some_irl"]
 
@@ -39,9 +41,9 @@ def some_irl_terms(theta, Phi, mean, cov, baseline: str = "optimal", hessian: bo
 
 
 def solve_some_irl(M, H, Phi, constraint: str = "none", eps: float | None = None, constant_tol: float = 1e-4,
-                   unseen_tol: float = 1e-6) -> RewardEstimate:
+                   unseen_tol: float = 1e-6, max_iter: int = 200) -> RewardEstimate:
     """Phase 2 for one problem (``M [P, K]``, ``H [K, P, P]`` or None, ``Phi [N, K]`` for the feature
-    pre-processing)."""
+    pre-processing); ``max_iter`` bounds the curvature heuristic's SLSQP runs."""
     if constraint not in CONSTRAINTS:
         raise ValueError(f"constraint must be one of {CONSTRAINTS}, got {constraint!r}")
     if constraint != "none" and H is None:
@@ -50,16 +52,18 @@ def solve_some_irl(M, H, Phi, constraint: str = "none", eps: float | None = None
     Ma = M[:, act.mask]
     Ha = None if H is None else H[act.mask]
     eps = DEFAULT_EPS.get(constraint) if eps is None else float(eps)
+    info = {"eps": eps} if constraint != "none" else {}
     if constraint == "none":
         w = simplex_qp(Ma)
     elif constraint == "hessian":
         w = hessian_sdp(Ma, Ha, eps)
     else:
-        w = curvature_slsqp(Ma, Ha, -eps)
+        sol = curvature_slsqp(Ma, Ha, -eps, max_iter=max_iter)
+        w = sol.omega
+        info.update(solver_status=sol.describe(), solver_iterations=sol.iterations)
     omega = act.expand(torch.as_tensor(w, dtype=torch.float64))
     d = diagnostics(Ma, Ha, w)
     name = "some_irl" if constraint == "none" else f"some_irl_{constraint}"
-    info = {"eps": eps} if constraint != "none" else {}
     return RewardEstimate(omega, name, act, d["grad_norm"], d["hessian_eigenvalues"], d["curvature"], info)
 
 

@@ -108,6 +108,9 @@ def test_peak_rss_sees_a_large_tensor():
 @pytest.mark.parametrize("key,value,match", [
     ("counts", [1], "irl.counts"), ("methods", ["csi", "girl"], "irl.methods"),
     ("gamma", 1.0, "irl.gamma"), ("classifiers.bins", 1, "irl.classifiers.bins"),
+    ("constraints.hessian.max_iter", 0, "irl.constraints.hessian.max_iter"),
+    ("constraints.hessian.tol", -1.0, "irl.constraints.hessian.tol"),
+    ("constraints.curvature.max_iter", 2.5, "irl.constraints.curvature.max_iter"),
 ])
 def test_config_errors_name_the_key(key, value, match):
     from omegaconf import OmegaConf
@@ -130,6 +133,14 @@ def test_smoke_tiny_budget(tmp_path):
     for m in ("some_irl", "some_irl_hessian", "some_irl_curvature", "csi", "scirl"):
         assert set(res["feature_error"][m]) == {"4", "6"}
         assert res["method_time_s"][m]["6"]["mean_s"] > 0
+        t = res["method_time_s"][m]["6"]
+        assert len(t["per_set_s"]) == 1 and t["max_s"] == max(t["per_set_s"])
+    # each SOME-IRL constraint says how it was met (or why not): the outcome, then the solver's own status
+    for st in res["status"]["some_irl_curvature"]["6"]:
+        assert st.split(";")[0].split(" ")[0] in ("ok", "relaxed", "failed")
+        assert st.startswith("failed") or any(f"; {k}" in st for k in ("unconstrained", "slsqp", "segment"))
+    for st in res["status"]["some_irl_hessian"]["6"]:
+        assert st.startswith("failed") or any(f"; {k}" in st for k in ("unconstrained", "cuts"))
     # the error of theta_R is a distance between feature expectations: each is at most sum_t gamma^t
     assert 0 <= res["theta_R_feature_error"]["6"]["mean"] <= 2 * (1 - 0.99 ** 40) / 0.01
     for f in ("ship_feature_error.png", "ship_cost.png", "ship_trajectories_tiles.png", "ship_trajectories_rbf.png"):
