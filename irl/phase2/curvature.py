@@ -13,8 +13,8 @@ whose four coefficients, for all ``K`` segments at once, cost ``O(K P^2)`` (as m
 of ``c``'s gradient); the objective is a quadratic in ``t``.  The start is the feasible point of lowest
 objective over all the segments (a dense grid of ``t`` refined by bisection at the boundary), so it
 meets the constraint and ``c``'s gradient does not vanish there.  Then **one** SLSQP run (at most
-``max_iter`` iterations) improves it.  The answer is the SLSQP point when it is feasible and no worse
-than the start, otherwise the start itself (the *fallback*: always feasible).  Only when no segment
+``max_iter`` iterations) improves it.  The answer is the feasible SLSQP iterate of lowest objective
+when it beats the start, otherwise the start itself (the *fallback*: always feasible).  Only when no segment
 reaches the bound does one more SLSQP run minimise ``c`` itself, from the segments' lowest point, to
 look for a feasible point off the segments (then the objective's run starts there); failing that, the
 constraint is reported infeasible with the lowest curvature found (:class:`~irl.errors.IRLSolverError`
@@ -116,11 +116,26 @@ def _on_segment(w0, k, t):
     return w
 
 
-def _slsqp(fun, start, cons, K, max_iter):
+def _slsqp(fun, start, cons, K, max_iter, callback=None):
     from scipy.optimize import minimize
 
-    return minimize(fun, start, jac=True, method="SLSQP", bounds=[(0.0, 1.0)] * K, constraints=cons,
-                    options={"maxiter": max_iter, "ftol": 1e-12})
+    return minimize(fun, start, jac=True, method="SLSQP", bounds=[(0.0, None)] * K, constraints=cons,
+                    options={"maxiter": max_iter, "ftol": 1e-12}, callback=callback)
+
+
+class _BestFeasible:
+    """SLSQP's iterates are not all feasible and its objective is not monotone along them: keep the
+    feasible iterate of lowest objective (SLSQP's ``callback``)."""
+
+    def __init__(self, obj, feasible, start):
+        self.obj, self.feasible = obj, feasible
+        self.w, self.f = project_simplex(start), obj(project_simplex(start))[0]
+
+    def __call__(self, x):
+        w = project_simplex(x)
+        f = self.obj(w)[0]
+        if f < self.f and self.feasible(w):
+            self.w, self.f = w, f
 
 
 def curvature_slsqp(M, H, bound: float, w0=None, max_iter: int = 200) -> ConstrainedSolution:
@@ -162,11 +177,12 @@ def curvature_slsqp(M, H, bound: float, w0=None, max_iter: int = 200) -> Constra
                 f"curvature found on the segments from the unconstrained optimum to the vertices and by SLSQP from "
                 f"there is {lowest:.4g}; relax it: {hint}", "curvature", float(lowest))
         start, tag = w, ", start by minimising the curvature"
-    res = _slsqp(obj, start, cons, K, max_iter)
+    keep = _BestFeasible(obj, feasible, start)
+    res = _slsqp(obj, start, cons, K, max_iter, keep)
+    keep(res.x)
     iters += int(res.nit)
     cap = f", iteration cap max_iter = {max_iter} reached" if res.status == 9 else ""
-    w = project_simplex(res.x)
-    if feasible(w) and obj(w)[0] <= obj(start)[0]:
-        return ConstrainedSolution(w, "slsqp", iters, f"SLSQP: {iters} iterations{tag}{cap}")
+    if keep.f < obj(project_simplex(start))[0]:
+        return ConstrainedSolution(keep.w, "slsqp", iters, f"SLSQP: {iters} iterations{tag}{cap}")
     return ConstrainedSolution(project_simplex(start), "segment", iters,
                                f"the segment start (SLSQP: {res.message}, {iters} iterations{tag}{cap})")
