@@ -193,6 +193,8 @@ def _recover(method, c, demos, terminated, theta, mean, cov, pfeat, feats, bins)
             status += f" (lowest reachable {what} {seen[0].best:.3g})"
         if seen and isinstance(seen[0], IterationCapError):
             status += f" (first solve: iteration cap max_iter = {seen[0].iterations} reached)"
+        elif seen and getattr(seen[0], "solver_note", None):
+            status += f" (first solve: {seen[0].solver_note})"
         if out is None:
             return torch.full((feats.n_features,), float("nan"), dtype=torch.float64), status
         return out[0], f"{status}; {out[1]}"

@@ -200,16 +200,18 @@ def hessian_cuts(M, H, eps: float, tol: float = 1e-6, max_iter: int = 200, cuts_
     best, at, lp = min_lambda_max_cuts(H, max_iter=lp_max_iter, time_limit=time_limit, above=-eps, reference=ref,
                                        start=w)
     lp_note = f"feasibility LP {lp['iterations']} iterations" + (
-        f" (iteration cap lp_max_iter = {lp_max_iter} reached)" if lp["stop"] == "max_iter" else "")
+        f" (iteration cap lp_max_iter = {lp_max_iter} reached)" if lp["stop"] == "max_iter" else f" (stop: {lp['stop']})")
     floor = 1e-9 * max(float(np.abs(H).max()), 1e-300)
     if abs(best) <= floor:
         best = 0.0          # numerically zero (e.g. N < P: the estimate is singular)
     if best - 1e-7 * max(1.0, abs(best)) > -eps or (0 <= eps <= floor):
         if lp["stop"] == "max_iter" and lp["lower"] <= -eps:
-            raise IRLSolverError(                       # not proved: the LP's lower bound still allows the bound
+            err = IRLSolverError(                       # not proved: the LP's lower bound still allows the bound
                 f"the Hessian constraint lambda_max(H(omega)) <= {-eps:g}: no point meeting it was found within the "
                 f"iteration cap lp_max_iter = {lp_max_iter} of the feasibility LP (lowest lambda_max found {best:.4g}, "
                 f"lower bound {lp['lower']:.4g}, so it is not proved infeasible); raise lp_max_iter", "hessian", best, ref)
+            err.solver_note = lp_note
+            raise err
         _raise_infeasible(eps, best, at, ref, lp_note)
     qp, rows = _CutQP(Q), []
     clock = _Deadline(time_limit, "QP loop")
@@ -241,7 +243,9 @@ def _raise_infeasible(eps, best, at, ref, lp_note=""):
             "no weights on the simplex make the Hessian negative definite with these features (with fewer "
             "trajectories than policy parameters the estimate is singular); add trajectories, change the reward "
             "features, use the curvature heuristic, or on_infeasible: relax")
-    raise IRLSolverError(
+    err = IRLSolverError(
         f"the Hessian constraint lambda_max(H(omega)) <= {-eps:g} is infeasible: the lowest largest eigenvalue "
         f"reachable on the simplex is {best:.4g} (at omega = {np.round(at, 4).tolist()[:8]}...; {ref:.4g} at the "
         f"unconstrained optimum; {lp_note}); relax it: {hint}", "hessian", best, ref)
+    err.solver_note = lp_note             # how the search ended, for a caller's status line
+    raise err
