@@ -1,8 +1,28 @@
-"""hcgl_torchrl: Hierarchical Control Graph Learning on TorchRL (thesis Chapter 4)."""
-from .blocks import (Block, ConstantBlock, ControlBlock, DelayBlock, FunctionBlock, HoldBlock, Learner,
-                     RewardAccumulator, SelectorBlock)
-from .graph import ACTION, REWARD, STATE, CompiledGraph, ControlGraph, EnvKey, as_runs_env
+"""hcgl_torchrl: Hierarchical Control Graph Learning on TorchRL (thesis Chapter 4).
+
+The names below are imported on first use (PEP 562): ``from hcgl_torchrl import ControlGraph`` works
+as usual, while a tool that needs only a light submodule (``hcgl_torchrl.io``: reading a saved
+``transitions/`` folder) does not pay for TorchRL's import.
+"""
+import importlib
+
+_EXPORTS = {"Block": "blocks", "ConstantBlock": "blocks", "ControlBlock": "blocks", "DelayBlock": "blocks",
+            "FunctionBlock": "blocks", "HoldBlock": "blocks", "Learner": "blocks", "RewardAccumulator": "blocks",
+            "SelectorBlock": "blocks", "ACTION": "graph", "REWARD": "graph", "STATE": "graph",
+            "CompiledGraph": "graph", "ControlGraph": "graph", "EnvKey": "graph", "as_runs_env": "graph"}
 
 __all__ = ["ControlGraph", "CompiledGraph", "STATE", "ACTION", "REWARD", "EnvKey", "as_runs_env", "Block",
            "FunctionBlock", "ConstantBlock", "ControlBlock", "DelayBlock", "HoldBlock", "RewardAccumulator",
            "SelectorBlock", "Learner"]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'hcgl_torchrl' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

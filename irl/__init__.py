@@ -5,10 +5,27 @@ distribution; phase 2 (:mod:`irl.phase2`) recovers linear reward weights on the 
 SOME-IRL (plain / Hessian SDP / curvature heuristic) and EM-IRL.  :mod:`irl.experiments` reproduces
 the thesis's LQR and NLS experiments (``python train.py +exp=irl_lqr``), :mod:`irl.cli` runs the
 pipeline on a user's replay buffer (``python -m irl.cli --data <folder> ...``).  See docs/irl.md.
-"""
-from .data import DemoKeys, Demonstrations
-from .errors import DemonstrationError, IRLSolverError
-from .features import StateFeatures, active_features, feature_returns, step_features
-from .models import DiagonalGainModel, LinearFeatureModel
 
-__all__ = ["Demonstrations", "DemoKeys", "DemonstrationError", "IRLSolverError", "StateFeatures", "feature_returns", "step_features", "active_features", "LinearFeatureModel", "DiagonalGainModel"]
+The names below are imported on first use (PEP 562), so ``python -m irl.cli --help`` starts without
+loading torch.
+"""
+import importlib
+
+_EXPORTS = {"Demonstrations": "data", "DemoKeys": "data", "DemonstrationError": "errors",
+            "IRLSolverError": "errors", "StateFeatures": "features", "feature_returns": "features",
+            "step_features": "features", "active_features": "features", "LinearFeatureModel": "models",
+            "DiagonalGainModel": "models"}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'irl' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

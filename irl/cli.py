@@ -12,8 +12,10 @@ experts' policy model is linear-Gaussian, ``u = W' f(x)`` (``--policy linear``, 
 ``--policy-features``) or diagonal gains (``--policy diagonal``).
 
 Pipeline: load and validate; phase 1 (per-trajectory MLE or MAP, then the Gaussian of the
-parameters, optionally PCA); phase 2 (``--method``).  GIRL treats all trajectories as one expert
-(the pooled MLE of the policy, with ``--action-std`` or the residual std).  Prints the weights and
+parameters, optionally PCA), or the experts' distribution given (``--known-distribution FILE``, thesis
+§5.4: SOME-IRL with ``p(theta | rho)`` known); phase 2 (``--method``).  GIRL treats all trajectories as
+one expert: the pooled MLE of the policy, or its exact parameters (``--expert-gain FILE``), with
+``--action-std`` or the residual std.  Prints the weights and
 the diagnostics (gradient norm, Hessian eigenvalues, curvature) and writes ``reward.json`` to
 ``--out``; nothing is written if anything fails.
 """
@@ -25,9 +27,6 @@ import sys
 import time
 from pathlib import Path
 
-import torch
-
-from .data import Demonstrations
 from .errors import DemonstrationError, IRLSolverError
 
 __all__ = ["main", "recover"]
@@ -51,6 +50,69 @@ def _load_module(path: str, what: str):
         return instantiate(OmegaConf.load(p))
     except Exception as err:  # noqa: BLE001 - Hydra wraps every failure; keep its message
         raise DemonstrationError(f"--{what} {p}: could not build the module ({err})") from err
+
+
+def _read_arrays(path: str, flag: str, names: tuple, required: tuple) -> dict:
+    """The arrays ``names`` of a ``.json`` (an object of nested lists) or ``.npz`` file as float64 tensors;
+    a missing file, another format or a missing required name is a one-line error naming ``flag``."""
+    import torch
+
+    p = Path(path)
+    if not p.is_file():
+        raise DemonstrationError(f"{flag}: no file {p}; give a .json or .npz file with {', '.join(required)} "
+                                 f"(docs/irl.md, python -m irl.cli)")
+    try:
+        if p.suffix == ".json":
+            raw = json.loads(p.read_text())
+            if not isinstance(raw, dict):
+                raise ValueError("expected a JSON object")
+        elif p.suffix == ".npz":
+            import numpy as np
+
+            with np.load(p) as z:
+                raw = {k: z[k] for k in z.files}
+        else:
+            raise ValueError(f"unknown format {p.suffix!r}, expected .json or .npz")
+        missing = [k for k in required if k not in raw]
+        if missing:
+            raise ValueError(f"missing {missing}, it holds {sorted(raw)}")
+        return {k: torch.as_tensor(raw[k], dtype=torch.float64) for k in names if k in raw}
+    except (ValueError, TypeError, OSError) as err:
+        raise DemonstrationError(f"{flag} {p}: {err}; give {', '.join(required)} (docs/irl.md)") from None
+
+
+def _shape(t) -> list:
+    return list(t.shape)
+
+
+def known_distribution(path: str, model, demos) -> dict:
+    """``--known-distribution FILE``: the experts' parameter distribution ``N(mean [P], cov [P, P])`` and,
+    optionally, each trajectory's parameters ``theta [N, P]`` (else their per-trajectory MLE), checked
+    against the policy model's ``P`` parameters and the ``N`` trajectories."""
+    import torch
+
+    flag, P, N = "--known-distribution", model.n_params, demos.n_trajectories
+    a = _read_arrays(path, flag, ("mean", "cov", "theta"), ("mean", "cov"))
+    what = f"the {P} parameters of the policy model"
+    for key, want in (("mean", [P]), ("cov", [P, P]), ("theta", [N, P])):
+        if key in a and _shape(a[key]) != want:
+            extra = f" ({N} trajectories x {P} parameters)" if key == "theta" else f" ({what})"
+            raise DemonstrationError(f"{flag} {path}: {key} has shape {_shape(a[key])}, expected {want}{extra}")
+    cov = a["cov"]
+    if not bool(torch.isfinite(cov).all()) or not torch.allclose(cov, cov.T, rtol=1e-9, atol=1e-12) or \
+            float(torch.linalg.eigvalsh(0.5 * (cov + cov.T))[0]) <= 0:
+        raise DemonstrationError(f"{flag} {path}: cov is not a symmetric positive-definite [P, P] matrix; the "
+                                 f"experts' covariance must be invertible (SOME-IRL's score is cov^-1 (theta - mean))")
+    return a
+
+
+def expert_gain(path: str, model) -> "torch.Tensor":
+    """``--expert-gain FILE``: GIRL's exact policy parameters ``theta [P]``."""
+    theta = _read_arrays(path, "--expert-gain", ("theta",), ("theta",))["theta"]
+    if _shape(theta) != [model.n_params]:
+        raise DemonstrationError(f"--expert-gain {path}: theta has shape {_shape(theta)}, expected "
+                                 f"[{model.n_params}] (the {model.n_params} parameters of the policy model)")
+    return theta
 
 
 def _action_std(model, demos, theta, given):
@@ -98,12 +160,14 @@ def _policy_hint(args, model, theta) -> str:
 
 def recover(args) -> dict:
     """Everything except writing: returns the report dict (raises on bad input)."""
+    from .data import Demonstrations
     from .features import feature_returns
     from .models import DiagonalGainModel, LinearFeatureModel
     from .phase1 import PCA, NormalWishartPrior, fit_gaussian, map_params, mle_params
-    from .phase2 import em_irl, solve_girl, solve_some_irl, some_irl_terms
+    from .phase2 import solve_girl
     from .phase2.girl import girl_terms
 
+    _check_flags(args)
     keys = {"observation": _key(args.obs_key), "action": _key(args.action_key),
             "next_observation": _key(args.next_obs_key)}
     demos = Demonstrations.from_buffer(args.data, keys)
@@ -128,14 +192,22 @@ def recover(args) -> dict:
                                 demos.action.reshape(1, -1, demos.action_dim),
                                 demos.next_observation.reshape(1, -1, demos.obs_dim), demos.mask.reshape(1, -1),
                                 source=demos.source)
-        theta = mle_params(model, pooled)[0]
+        theta = mle_params(model, pooled)[0] if args.expert_gain is None else expert_gain(args.expert_gain, model)
         std = _action_std(model, demos, theta, args.action_std)
         M, Phi = girl_terms(model, demos, theta, std, features, args.gamma)
         est = solve_girl(M, Phi, args.constant_tol, args.unseen_tol)
-        report["phase1"] = {"policy_params": theta.tolist(), "action_std": std}
+        report["phase1"] = {"policy_params": theta.tolist(), "action_std": std,
+                            "source": "pooled MLE" if args.expert_gain is None else str(args.expert_gain)}
+    elif args.known_distribution is not None:
+        known = known_distribution(args.known_distribution, model, demos)
+        theta = known["theta"] if "theta" in known else mle_params(model, demos)
+        mean, cov = known["mean"], known["cov"]
+        report["phase1"] = {"phase1": "known distribution", "source": str(args.known_distribution),
+                            "theta": "given" if "theta" in known else "per-trajectory MLE"}
+        est = _phase2(args, theta, Phi, mean, cov)
     else:
         std = args.action_std if args.action_std is not None else 1.0
-        if args.phase1 == "map":
+        if (args.phase1 or "mle") == "map":
             if args.action_std is None:
                 th0 = mle_params(model, demos)
                 std = _action_std(model, demos, th0, None)
@@ -144,7 +216,7 @@ def recover(args) -> dict:
             theta = res.theta
         else:
             theta = mle_params(model, demos, std)
-        info = {"phase1": args.phase1, "policy_params_mean": theta.mean(0).tolist()}
+        info = {"phase1": args.phase1 or "mle", "policy_params_mean": theta.mean(0).tolist()}
         if args.pca is not None:
             pca = PCA(int(args.pca) if args.pca >= 1 else float(args.pca))
             z = pca.fit_transform(theta)
@@ -159,19 +231,48 @@ def recover(args) -> dict:
                 mean, cov = fit_gaussian(theta)
             except DemonstrationError as err:
                 raise DemonstrationError(f"{err}{_policy_hint(args, model, theta)}") from None
-        M, H = some_irl_terms(theta, Phi, mean, cov, args.baseline, hessian=True)
-        if args.method == "em_irl":
-            est = em_irl(theta, Phi, mean, cov, args.beta, args.constant_tol, args.unseen_tol)
-            from .phase2.result import diagnostics
-
-            d = diagnostics(M[:, est.active.mask], H[est.active.mask], est.omega[est.active.mask].numpy())
-            est.hessian_eigenvalues, est.curvature = d["hessian_eigenvalues"], d["curvature"]
-        else:
-            con = {"some_irl": "none", "some_irl_hessian": "hessian", "some_irl_curvature": "curvature"}[args.method]
-            est = solve_some_irl(M, H, Phi, con, args.eps, args.constant_tol, args.unseen_tol)
+        est = _phase2(args, theta, Phi, mean, cov)
         report["phase1"] = info
     report["reward"] = est.as_dict()
     return report
+
+
+def _phase2(args, theta, Phi, mean, cov):
+    """SOME-IRL (``--method``) or EM-IRL on the parameters ``theta [N, P]`` of the experts' distribution
+    ``N(mean, cov)``: :func:`irl.phase2.some_irl_terms` then :func:`irl.phase2.solve_some_irl`, the calls of
+    :mod:`irl.experiments.lqr`'s known-distribution SOME-IRL."""
+    from .phase2 import em_irl, solve_some_irl, some_irl_terms
+
+    M, H = some_irl_terms(theta, Phi, mean, cov, args.baseline, hessian=True)
+    if args.method == "em_irl":
+        est = em_irl(theta, Phi, mean, cov, args.beta, args.constant_tol, args.unseen_tol)
+        from .phase2.result import diagnostics
+
+        d = diagnostics(M[:, est.active.mask], H[est.active.mask], est.omega[est.active.mask].numpy())
+        est.hessian_eigenvalues, est.curvature = d["hessian_eigenvalues"], d["curvature"]
+        return est
+    con = {"some_irl": "none", "some_irl_hessian": "hessian", "some_irl_curvature": "curvature"}[args.method]
+    return solve_some_irl(M, H, Phi, con, args.eps, args.constant_tol, args.unseen_tol)
+
+
+def _check_flags(args) -> None:
+    """Flags that contradict each other: a known distribution skips phase 1 (no --phase1 / --pca) and
+    feeds SOME-IRL or EM-IRL; a known gain is GIRL's."""
+    if args.known_distribution is not None and args.expert_gain is not None:
+        raise DemonstrationError("--known-distribution (SOME-IRL / EM-IRL) and --expert-gain (GIRL) exclude each "
+                                 "other: give one")
+    if args.known_distribution is not None:
+        if args.method == "girl":
+            raise DemonstrationError("--known-distribution feeds SOME-IRL or EM-IRL, not --method girl: GIRL takes "
+                                     "its expert's parameters from --expert-gain FILE")
+        given = [f for f, v in (("--phase1", args.phase1), ("--pca", args.pca)) if v is not None]
+        if given:
+            raise DemonstrationError(f"--known-distribution skips phase 1 (the experts' distribution is given): "
+                                     f"drop {' and '.join(given)}")
+    if args.expert_gain is not None and args.method != "girl":
+        raise DemonstrationError(f"--expert-gain gives GIRL's expert policy: add --method girl (got --method "
+                                 f"{args.method}), or give SOME-IRL the experts' distribution with "
+                                 f"--known-distribution FILE")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -182,11 +283,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--gamma", type=float, default=None,
                    help="discount of the feature returns (default: the gamma of <data>/../summary.json)")
     p.add_argument("--method", choices=METHODS, default="some_irl")
-    p.add_argument("--phase1", choices=("mle", "map"), default="mle")
+    p.add_argument("--phase1", choices=("mle", "map"), default=None, help="per-trajectory fit (default: mle)")
     p.add_argument("--policy", choices=("linear", "diagonal"), default="linear")
     p.add_argument("--policy-features", default=None, help="YAML of the policy's state features (default: x)")
     p.add_argument("--action-std", type=float, default=None, help="experts' action std (default: residual std)")
     p.add_argument("--pca", type=float, default=None, help="PCA components (int) or variance fraction (< 1)")
+    p.add_argument("--known-distribution", default=None, metavar="FILE",
+                   help="SOME-IRL / EM-IRL with the experts' parameter distribution given (phase 1 skipped): .json "
+                        "or .npz with mean [P], cov [P, P] and optionally theta [N, P] (else the per-trajectory MLE)")
+    p.add_argument("--expert-gain", default=None, metavar="FILE",
+                   help="--method girl with the expert's exact policy parameters: .json or .npz with theta [P]")
     p.add_argument("--eps", type=float, default=None, help="Hessian / curvature threshold (orig 0.05 / 0.025)")
     p.add_argument("--baseline", choices=("optimal", "component", "none"), default="optimal")
     p.add_argument("--beta", type=float, default=1.0, help="EM-IRL temperature")
@@ -219,18 +325,25 @@ def _print(report: dict) -> None:
 
 def quiet_torchrl() -> None:
     """TorchRL logs an INFO line per storage it builds; a command-line tool prints only its own
-    lines (a user's ``RL_LOGGING_LEVEL`` still wins)."""
-    import importlib
+    lines (a user's ``RL_LOGGING_LEVEL`` still wins).  TorchRL sets its logger's level when it is
+    imported, from ``RL_LOGGING_LEVEL``: if it is imported already, raise the level now, else set the
+    variable for its import, so that a run that never needs TorchRL (``irl.cli`` on a ``transitions/``
+    folder) does not import it just to silence it."""
     import logging
     import os
 
-    importlib.import_module("torchrl")    # its import sets the logger's level: set ours after it
-    if "RL_LOGGING_LEVEL" not in os.environ:
+    if "RL_LOGGING_LEVEL" in os.environ:
+        return
+    if "torchrl" in sys.modules:
         logging.getLogger("torchrl").setLevel(logging.WARNING)
+    else:
+        os.environ["RL_LOGGING_LEVEL"] = "WARNING"
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    import torch
+
     torch.set_num_threads(1)
     quiet_torchrl()
     try:

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict, TensorDictBase
 
 from .errors import DemonstrationError
 
@@ -68,12 +67,18 @@ class DemoKeys:
         return cls(**{k: _key(v) for k, v in keys.items()})
 
 
-def _present(td: TensorDictBase) -> list:
-    return sorted(str(k) for k in td.keys(include_nested=True, leaves_only=True))
+def _names(td, leaves_only: bool = False):
+    """The keys of a TensorDict (nested ones included) or of a ``{key: tensor}`` dict of flat columns
+    (:func:`hcgl_torchrl.io.transitions.read_transitions`, which names them the same way)."""
+    return td if isinstance(td, dict) else td.keys(include_nested=True, leaves_only=leaves_only)
 
 
-def _require(td: TensorDictBase, keys: list, where: str) -> None:
-    missing = [k for k in keys if k not in td.keys(include_nested=True)]
+def _present(td: "TensorDictBase") -> list:
+    return sorted(str(k) for k in _names(td, leaves_only=True))
+
+
+def _require(td: "TensorDictBase", keys: list, where: str) -> None:
+    missing = [k for k in keys if k not in _names(td)]
     if missing:
         raise DemonstrationError(
             f"{where}: missing key(s) {missing}; it holds {_present(td)}. IRL needs the state, the action and "
@@ -166,15 +171,17 @@ class Demonstrations:
                        next_observation=self.next_observation[..., index, :, :], mask=self.mask[..., index, :],
                        params=None if self.params is None else self.params[..., index, :], extra=dict(self.extra))
 
-    def to_tensordict(self) -> TensorDict:
+    def to_tensordict(self) -> "TensorDict":
         """``[..., N, T]`` TensorDict with the default :class:`DemoKeys` names (round-trips)."""
+        from tensordict import TensorDict
+
         return TensorDict({"observation": self.observation, "action": self.action,
                            "next": {"observation": self.next_observation}, "mask": self.mask},
                           batch_size=self.mask.shape)
 
     # ------------------------------------------------------------------ sources
     @classmethod
-    def from_tensordict(cls, td: TensorDictBase, keys: DemoKeys | dict | None = None,
+    def from_tensordict(cls, td: "TensorDictBase", keys: DemoKeys | dict | None = None,
                         source: str = "a TensorDict") -> "Demonstrations":
         """From a TensorDict with batch ``[..., N, T]`` (``mask`` optional: all steps valid)."""
         keys = DemoKeys.of(keys)
@@ -196,26 +203,32 @@ class Demonstrations:
         shapes and dtypes, then the ``checksums.json`` digests); a failed check raises
         :class:`~irl.errors.DemonstrationError` naming the file.  Without ``checksums.json`` the
         folder loads with an ``UncheckedBufferWarning``."""
-        from hcgl_torchrl.io.transitions import load_transitions
+        from hcgl_torchrl.io.transitions import load_transitions, read_transitions
 
+        keys = DemoKeys.of(keys)
+        need = [keys.observation, keys.action, keys.next_observation, keys.done]
         try:
-            rb = load_transitions(path)
+            flat = read_transitions(path)         # torch alone: no tensordict / TorchRL import
+            if any(k not in flat for k in need):  # a leaf stored otherwise (or missing): TorchRL reads all
+                flat = load_transitions(path)[:]
         except ValueError as err:
             raise DemonstrationError(str(err)) from err
-        if len(rb) == 0:
+        if (len(next(iter(flat.values()), ())) if isinstance(flat, dict) else len(flat)) == 0:
             raise DemonstrationError(f"{path}: the replay buffer is empty; record some episodes first")
-        return cls.from_flat(rb[:], keys, source=str(Path(path)))
+        return cls.from_flat(flat, keys, source=str(Path(path)))
 
     @classmethod
-    def from_flat(cls, flat: TensorDictBase, keys: DemoKeys | dict | None = None,
+    def from_flat(cls, flat: "TensorDictBase | dict", keys: DemoKeys | dict | None = None,
                   source: str = "flat transitions") -> "Demonstrations":
-        """From flat transitions ``[M]`` (see the module docstring); vectorised, no loop over rows."""
+        """From flat transitions ``[M]`` (see the module docstring): a TensorDict, or a ``{key: tensor [M,
+        ...]}`` dict of columns as :func:`hcgl_torchrl.io.transitions.read_transitions` returns;
+        vectorised, no loop over rows."""
         keys = DemoKeys.of(keys)
-        if len(flat.batch_size) != 1:
+        if not isinstance(flat, dict) and len(flat.batch_size) != 1:
             flat = flat.reshape(-1)
         _require(flat, [keys.observation, keys.action, keys.next_observation, keys.done], source)
-        M = flat.batch_size[0]
-        have = flat.keys(include_nested=True)
+        M = flat[keys.observation].shape[0] if isinstance(flat, dict) else flat.batch_size[0]
+        have = _names(flat)
         col = lambda k: flat.get(k).reshape(M, -1)  # noqa: E731
         ids = lambda k: col(k)[:, 0].to(torch.long) if k in have else torch.zeros(M, dtype=torch.long)  # noqa: E731
         run, env = ids(keys.run), ids(keys.env)

@@ -4,10 +4,11 @@
 experiment: lqr
 # State dimensions to run (A = B = I, the reward family of lqr_irl_matrices).
 dims: [2, 3]
-# True reward weights per dimension, keyed dim<d> (orig).
-omega:
-  dim2: [0.3, 0.7]
-  dim3: [0.2, 0.7, 0.1]
+# True reward weights omega* (a point of the simplex per dimension). null: the thesis's (orig), [0.3, 0.7]
+# in 2-D and [0.2, 0.7, 0.1] in 3-D (irl.experiments.lqr.DEFAULT_OMEGA). A list sets omega* of the one
+# dimension run (irl.dims=[2] irl.omega=[0.4,0.6]); per dimension, the others keeping the thesis's:
+# +irl.omega.dim2=[0.4,0.6] or irl.omega={dim2:[0.4,0.6],dim3:[0.5,0.3,0.2]}.
+omega: null
 # Numbers of trajectories N swept; each count gets `repetitions` independent data sets.
 counts: [10, 20, 50, 100, 200, 500, 1000]
 repetitions: 20

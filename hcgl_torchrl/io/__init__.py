@@ -1,9 +1,26 @@
 """File formats shared by the trainer and ``irl/`` (docs/train.md "Outputs", docs/irl.md "Data"):
 atomic file writes (:mod:`.files`) and the ``transitions/`` replay-buffer folder with its checksum
-sidecar (:mod:`.transitions`).  Nothing here imports the trainer or its runtime."""
-from .files import atomic_write_bytes, atomic_write_text
-from .transitions import (BufferIntegrityError, UncheckedBufferWarning, buffer_checksums, check_buffer_folder,
-                          load_transitions, save_transitions, write_transitions)
+sidecar (:mod:`.transitions`).  Nothing here imports the trainer or its runtime.
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "BufferIntegrityError", "UncheckedBufferWarning",
-           "buffer_checksums", "check_buffer_folder", "load_transitions", "save_transitions", "write_transitions"]
+The names below are imported on first use (PEP 562), so that reading a folder with
+:func:`.transitions.read_transitions` needs torch alone (no tensordict, no TorchRL)."""
+import importlib
+
+_EXPORTS = {"atomic_write_bytes": "files", "atomic_write_text": "files", "BufferIntegrityError": "transitions",
+            "UncheckedBufferWarning": "transitions", "buffer_checksums": "transitions",
+            "check_buffer_folder": "transitions", "load_transitions": "transitions", "read_transitions": "transitions",
+            "save_transitions": "transitions", "write_transitions": "transitions"}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'hcgl_torchrl.io' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

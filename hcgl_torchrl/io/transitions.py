@@ -11,9 +11,13 @@
   the tensordict metadata declares must exist with the size its shape and dtype give, then every file
   must match the sidecar.  TorchRL's loader would zero-fill a truncated file and extend it on disk,
   silently giving wrong data; checking only opens files for reading.
-* Loading (:func:`load_transitions`): check, then ``rb.loads`` into a buffer sized to hold the folder.
+* Loading (:func:`load_transitions`): check, then ``rb.loads`` into a buffer sized to hold the folder;
+  :func:`read_transitions`: check, then the stored rows of every memmap leaf as plain tensors, with
+  torch alone (what a command-line reader such as ``python -m irl.cli`` needs, without paying for the
+  import of tensordict and TorchRL).
 
-The module depends on torch, tensordict and TorchRL only (not on the trainer).
+The module depends on torch, tensordict and TorchRL only (not on the trainer); tensordict and TorchRL
+are imported by the functions that use them.
 """
 from __future__ import annotations
 
@@ -27,13 +31,12 @@ import warnings
 from pathlib import Path
 
 import torch
-from tensordict import TensorDictBase
 
 from .files import atomic_write_text
 
 __all__ = ["BufferIntegrityError", "UncheckedBufferWarning", "CHECKSUMS", "CHECKSUM_FORMAT", "CHECKSUM_ALGORITHM",
            "SLEEP_BEFORE_RENAME", "flatten_steps", "write_transitions", "save_transitions", "stray_folder",
-           "remove_stray", "buffer_checksums", "check_buffer_folder", "load_transitions"]
+           "remove_stray", "buffer_checksums", "check_buffer_folder", "load_transitions", "read_transitions"]
 
 CHECKSUMS = "checksums.json"
 CHECKSUM_FORMAT = "hcgl-buffer-checksums/1"
@@ -53,11 +56,13 @@ class UncheckedBufferWarning(UserWarning):
 
 
 # ---------------------------------------------------------------------- writing
-def flatten_steps(batches) -> TensorDictBase:
+def flatten_steps(batches) -> "TensorDictBase":
     """Steps ``[R, E, T_k]`` (a list of TensorDicts, concatenated along time) as flat transitions
     ``[R * E * T]``, one row per environment step in (run, env, time) order, with the ``run`` and
     ``env`` indices added as ``[1]`` int64 entries (the time index is whatever the steps hold, ``t``
     in ``train.py``'s)."""
+    from tensordict import TensorDictBase
+
     batches = list(batches)
     bad = [i for i, b in enumerate(batches) if not isinstance(b, TensorDictBase) or b.batch_dims != 3]
     if not batches or bad:
@@ -77,10 +82,11 @@ def stray_folder(folder) -> Path:
     return folder.parent / f".{folder.name}.tmp"
 
 
-def write_transitions(folder, flat: TensorDictBase) -> Path:
+def write_transitions(folder, flat: "TensorDictBase") -> Path:
     """Write flat transitions ``[M]`` to ``folder`` in the format of the module docstring: dumped under
     :func:`stray_folder`, the sidecar :func:`buffer_checksums` written last, then renamed into place
     (replacing an earlier ``folder``); returns ``folder``."""
+    from tensordict import TensorDictBase
     from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
     if not isinstance(flat, TensorDictBase) or flat.batch_dims != 1 or flat.numel() == 0:
@@ -257,3 +263,24 @@ def load_transitions(path, checksum: bool = True):
         raise BufferIntegrityError(f"{path}: could not load the replay buffer ({type(err).__name__}: {err}); the "
                                    f"folder is foreign or was altered after it was saved") from err
     return rb
+
+
+def read_transitions(path, checksum: bool = True) -> dict:
+    """The stored rows of a ``transitions/`` folder as ``{key: tensor [len, ...]}``, after
+    :func:`check_buffer_folder`: top-level keys as strings, nested ones as tuples (``("next", "done")``),
+    as ``TensorDict.keys(include_nested=True)`` names them; the same rows and values as
+    ``load_transitions(path)[:]``.  Each declared memmap file is read with ``torch.from_file`` (torch
+    alone: neither tensordict nor TorchRL is imported).  Leaves the metadata does not declare as plain
+    memmaps (non-tensor data, nested tensors, keys stored under encoded file names) are left out; read
+    those with :func:`load_transitions`."""
+    path = Path(path)
+    n = check_buffer_folder(path, checksum)["len"]
+    storage = path / "storage"
+    out = {}
+    for f, (shape, dtype, key) in _declared_memmaps(storage, "").items():
+        parts = f.parent.relative_to(storage).parts
+        size = torch.Size(shape).numel()
+        data = (torch.from_file(str(f), shared=False, size=size, dtype=dtype) if size else
+                torch.empty(size, dtype=dtype))
+        out[(*parts, key) if parts else key] = data.reshape(shape)[:n]
+    return out

@@ -5,12 +5,10 @@ from __future__ import annotations
 import time
 
 import torch
-from torchrl.envs.utils import step_mdp
 
-from ..data import Demonstrations
 from ..errors import IRLSolverError
 
-__all__ = ["generator", "env_seed", "rollout", "solve_or_relax", "stats", "Timer"]
+__all__ = ["generator", "env_seed", "rollout", "simulate", "solve_or_relax", "stats", "Timer"]
 
 
 def generator(seed: int, *tags: int) -> torch.Generator:
@@ -26,21 +24,53 @@ def env_seed(seed: int, *tags: int) -> int:
 
 
 @torch.no_grad()
-def rollout(env, act, steps: int, features=None, gamma: float = 1.0, keep: bool = True, on_step=None):
-    """Run ``env`` (batch ``[R, N]``) for ``steps`` steps with ``u = act(x, t)``.
+def simulate(env, act, steps: int, via_env: bool = False):
+    """Yield ``(t, x, u, x_next, reward, terminated)`` for ``steps`` steps of ``env`` (batch ``[R, N]``, every
+    run and expert at once) under ``u = act(x, t)``.
+
+    The steps apply the environment's own transition function (``BatchedEnv._dynamics``, what
+    ``env.step`` computes) to plain tensors: one ``env.reset()`` for the start states, then no
+    TensorDict, spec check or ``step_mdp`` per step, which is what made the expert data cost more than
+    the IRL that reads them.  The random draws are the same, in the same order (start states and
+    dynamics noise from the env's generator, actions from ``act``), so the numbers equal those of
+    ``env.step`` (``via_env=True``, the TorchRL step path, kept for the tests that compare the two).
+    The rollout runs through ``done`` as ``env.step`` does (the LQR and NLS never terminate; a step past
+    the horizon is only flagged ``truncated``)."""
+    td = env.reset()
+    x = td["observation"]
+    state_t = td["t"]
+    for t in range(steps):
+        u = act(x, t).to(x.dtype)
+        if via_env:
+            from torchrl.envs.utils import step_mdp
+
+            td["action"] = u
+            td = env.step(td)
+            x2, r, term = td["next", "observation"], td["next", "reward"], td["next", "terminated"]
+            yield t, x, u, x2, r, term
+            td = step_mdp(td)
+            x = td["observation"]
+            continue
+        if t == 0:
+            env._check_action(u)
+        if env.check_finite:
+            env._check_finite_action(u, state_t + t)
+        x2, r, term = env._dynamics(x, u)
+        yield t, x, u, x2, r, term
+        x = x2
+
+
+@torch.no_grad()
+def rollout(env, act, steps: int, features=None, gamma: float = 1.0, keep: bool = True, on_step=None,
+            via_env: bool = False):
+    """Run ``env`` (batch ``[R, N]``) for ``steps`` steps with ``u = act(x, t)`` (:func:`simulate`).
 
     Returns ``(demos, Phi)``: the trajectories as :class:`~irl.data.Demonstrations` ``[R, N, T]`` (if
     ``keep``) and, with ``features``, their discounted feature returns ``[R, N, K]`` accumulated step
     by step (the per-step features are never stored).  ``on_step(t, x, u, x_next, phi_t)`` sees every
     step (GIRL's streaming GPOMDP)."""
-    td = env.reset()
-    x = td["observation"]
     rec, Phi = ([], [], []), None
-    for t in range(steps):
-        u = act(x, t).to(x.dtype)
-        td["action"] = u
-        td = env.step(td)
-        x2 = td["next", "observation"]
+    for t, x, u, x2, _, _ in simulate(env, act, steps, via_env):
         phi = None
         if features is not None:
             phi = features(x, u, x2).to(torch.float64)
@@ -50,10 +80,11 @@ def rollout(env, act, steps: int, features=None, gamma: float = 1.0, keep: bool 
         if keep:
             for lst, v in zip(rec, (x, u, x2)):
                 lst.append(v)
-        td = step_mdp(td)
-        x = td["observation"]
-    demos = Demonstrations(*(torch.stack(v, -2) for v in rec), source="generated rollouts") if keep else None
-    return demos, Phi
+    if not keep:
+        return None, Phi
+    from ..data import Demonstrations
+
+    return Demonstrations(*(torch.stack(v, -2) for v in rec), source="generated rollouts"), Phi
 
 
 def solve_or_relax(solve, eps: float, on_infeasible: str, relax_fraction: float):

@@ -7,7 +7,7 @@ from numbers import Number
 
 from ..phase2.gradients import BASELINES
 
-__all__ = ["check_irl_config"]
+__all__ = ["check_irl_config", "lqr_omega"]
 
 
 def _is_int(v) -> bool:
@@ -51,10 +51,7 @@ def _lqr(c: dict) -> None:
     _common(c, METHODS)
     _need(c, "dims", lambda v: isinstance(v, list) and v and all(_is_int(d) and d >= 1 for d in v),
           "a non-empty list of positive state dimensions")
-    for d in c["dims"]:
-        _need(c, f"omega.dim{d}",
-              lambda v: isinstance(v, list) and len(v) == d and all(_is_num(x) and x >= 0 for x in v)
-              and abs(sum(v) - 1) < 1e-9, f"{d} non-negative weights summing to 1 (a point of the simplex)")
+    lqr_omega(c)
     _need(c, "start", lambda v: v in ("fixed", "uniform"), "fixed or uniform")
     _need(c, "x0", _is_num, "a number")
     _need(c, "start_range", lambda v: _is_num(v) and v > 0, "a positive number")
@@ -70,6 +67,44 @@ def _lqr(c: dict) -> None:
         _need(c, "counts", lambda v: min(v) > max(c["dims"]),
               f"counts above the number of policy parameters ({max(c['dims'])}): the MLE / MAP variants fit a "
               f"{max(c['dims'])}-parameter distribution and need more trajectories than parameters")
+
+
+def _simplex(v, d: int) -> bool:
+    return (isinstance(v, list) and len(v) == d and all(_is_num(x) and x >= 0 for x in v)
+            and abs(sum(v) - 1) < 1e-9)
+
+
+def lqr_omega(c: dict) -> dict:
+    """``{d: omega* of the d-dimensional LQR}`` for every ``d`` of ``irl.dims``, from ``irl.omega``: null (the
+    thesis's, :data:`irl.experiments.lqr.DEFAULT_OMEGA`), a list (the one dimension run: ``irl.omega=[0.4,0.6]``
+    with ``irl.dims=[2]``) or a dict keyed ``dim<d>`` (``+irl.omega.dim2=[0.4,0.6]``; a dimension it leaves out
+    keeps the thesis's).  Raises a one-line ``ValueError`` naming the key."""
+    from .lqr import DEFAULT_OMEGA
+
+    dims, omega = c["dims"], c.get("omega")
+    if isinstance(omega, list):
+        if len(dims) != 1:
+            raise ValueError(f"config key `irl.omega` = {omega!r} is not allowed with irl.dims = {dims}: expected a "
+                             f"list only when one dimension runs (add irl.dims=[{len(omega)}]), or omega* per "
+                             f"dimension (+irl.omega.dim{len(omega)}=[...])")
+        omega = {f"dim{dims[0]}": omega}
+    if omega is None:
+        omega = {}
+    if not isinstance(omega, dict) or set(omega) - {f"dim{d}" for d in dims}:
+        raise ValueError(f"config key `irl.omega` = {omega!r} is not allowed: expected null, a list (one dimension "
+                         f"run) or a dict keyed dim<d> for d in irl.dims = {dims}")
+    out = {}
+    for d in dims:
+        v = omega.get(f"dim{d}", DEFAULT_OMEGA.get(d))
+        key = "omega" if isinstance(c.get("omega"), list) else f"omega.dim{d}"
+        if v is None:
+            raise ValueError(f"config key `irl.{key}` is missing: expected {d} non-negative weights summing to 1 "
+                             f"(there is no default omega* in {d}-D; give +irl.omega.dim{d}=[...])")
+        if not _simplex(v, d):
+            raise ValueError(f"config key `irl.{key}` = {v!r} is not allowed: expected {d} non-negative weights "
+                             f"summing to 1 (a point of the simplex)")
+        out[int(d)] = [float(x) for x in v]
+    return out
 
 
 def _nls(c: dict) -> None:

@@ -21,18 +21,20 @@ import math
 import sys
 
 import torch
-from tensordict.nn import TensorDictModule
+
+from .lqr import DEFAULT_OMEGA
 
 __all__ = ["expert_rollouts", "main", "DEFAULT_OMEGA", "DEFAULT_SPREAD"]
 
 
-DEFAULT_OMEGA = {2: [0.3, 0.7], 3: [0.2, 0.7, 0.1]}
 DEFAULT_SPREAD = {"lqr": 1e-3, "nls": 0.1}
 
 
 def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_std: float = 0.0,
-                    omega=None, spread: float | None = None):
-    """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout.
+                    omega=None, spread: float | None = None, via_env: bool = False):
+    """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout, all
+    experts stepped at once on plain tensors (:func:`irl.experiments.common.simulate`; ``via_env=True``
+    runs ``env.rollout`` itself, which gives the same TensorDict).
 
     The experts' parameters are ``theta_i ~ N(mu, spread I)``: on the LQR ``mu`` is the optimal
     diagonal gain of the reward weights ``omega`` (default :data:`DEFAULT_OMEGA`, length ``dim``, on
@@ -65,10 +67,36 @@ def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_s
         act = lambda x: theta * x  # noqa: E731
     noisy = (lambda x: act(x) + action_std * torch.randn(x.shape[:-1] + act(x).shape[-1:], generator=g,
                                                        dtype=torch.float64)) if action_std > 0 else act
-    policy = TensorDictModule(noisy, in_keys=["observation"], out_keys=["action"])
-    with torch.no_grad():
-        td = env.rollout(env.horizon, policy=policy)
-    return td, theta
+    if via_env:
+        from tensordict.nn import TensorDictModule
+
+        with torch.no_grad():
+            return env.rollout(env.horizon, policy=TensorDictModule(noisy, in_keys=["observation"],
+                                                                    out_keys=["action"])), theta
+    return _as_rollout(env, lambda x, t: noisy(x)), theta
+
+
+def _as_rollout(env, act):
+    """:func:`~irl.experiments.common.simulate` over the horizon, stacked into ``env.rollout``'s TensorDict
+    ``[*batch, T]`` (``observation``, ``t``, the done flags, ``action`` and their ``next`` values with the
+    reward): the format :func:`hcgl_torchrl.io.transitions.save_transitions` writes."""
+    from tensordict import TensorDict
+
+    from .common import simulate
+
+    T, B = env.horizon, tuple(env.batch_size)
+    xs, us, x2s, rs, terms = (list(v) for v in zip(*((x, u, x2, r, term)
+                                                      for _, x, u, x2, r, term in simulate(env, act, T))))
+    stack = lambda v: torch.stack(v, len(B))  # noqa: E731
+    term = stack(terms)
+    t = torch.arange(T + 1, dtype=torch.int64).view(*(1,) * len(B), T + 1, 1).expand(*B, T + 1, 1)
+    trunc = (t[..., 1:, :] >= T) & ~term
+    false = torch.zeros_like(term)
+    nxt = {"observation": stack(x2s), "t": t[..., 1:, :].clone(), "reward": stack(rs), "done": term | trunc,
+           "terminated": term, "truncated": trunc}
+    return TensorDict({"observation": stack(xs), "t": t[..., :-1, :].clone(), "action": stack(us),
+                       "done": false, "terminated": false.clone(), "truncated": false.clone(), "next": nxt},
+                      batch_size=[*B, T])
 
 
 def main(argv=None) -> int:

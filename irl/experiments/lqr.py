@@ -19,28 +19,32 @@ import math
 import torch
 from torch import nn
 
-from envs.lqr import LQREnv, lqr_irl_matrices, riccati_gain
-
-from ..models import DiagonalGainModel
-from ..phase1 import NormalWishartPrior, fit_gaussian, map_params, mle_params
-from ..phase2 import em_irl, solve_girl, solve_some_irl, some_irl_terms
-from ..phase2.gradients import GPOMDPAccumulator, reinforce_matrix
-from .common import Timer, env_seed, generator, rollout, stats
-from .plots import error_vs_count
-
-__all__ = ["METHODS", "LQRFeatures", "expert_gains", "run_lqr"]
+__all__ = ["METHODS", "DEFAULT_OMEGA", "LQRFeatures", "lqr_basis", "expert_gains", "run_lqr"]
 
 METHODS = ("some_irl", "em_irl", "girl", "some_irl_mle", "some_irl_map")
+#: The thesis's true reward weights ``omega*`` per state dimension (orig), the default of ``irl.omega``
+#: and of ``python -m irl.experiments.generate lqr``.
+DEFAULT_OMEGA = {2: [0.3, 0.7], 3: [0.2, 0.7, 0.1]}
+
+
+def lqr_basis(dim: int, dtype=torch.float64):
+    """``(Q_k, R_k)`` ``[dim, dim, dim]``: ``Q_k`` diagonal with 0.9 at ``(k, k)`` and 0.1 elsewhere, ``R_k``
+    with 0.1 and 0.9 (thesis §5.6.1): the basis of :func:`envs.lqr.lqr_irl_matrices`, built here on torch
+    alone so that reading the reward features (``python -m irl.cli --features conf/irl/features/lqr2.yaml``)
+    does not import the environments and TorchRL; the tests check the two are equal."""
+    on_k = torch.eye(int(dim), dtype=torch.bool)
+    hi, lo = torch.tensor(0.9, dtype=dtype), torch.tensor(0.1, dtype=dtype)
+    return torch.diag_embed(torch.where(on_k, hi, lo)), torch.diag_embed(torch.where(on_k, lo, hi))
 
 
 class LQRFeatures(nn.Module):
     """The LQR reward features of thesis §5.6.1, ``phi_k(x, u, x') = -x'Q_k x - u'R_k u`` for ``k < dim``,
-    with the IRL basis of :func:`envs.lqr.lqr_irl_matrices` (the reward of thesis Appendix A.1 is
-    ``phi' omega``); a reward-feature module of :mod:`irl.features`."""
+    with the IRL basis :func:`lqr_basis` (that of :func:`envs.lqr.lqr_irl_matrices`; the reward of thesis
+    Appendix A.1 is ``phi' omega``); a reward-feature module of :mod:`irl.features`."""
 
     def __init__(self, dim: int):
         super().__init__()
-        Qk, Rk = lqr_irl_matrices(int(dim))
+        Qk, Rk = lqr_basis(int(dim))
         self.register_buffer("Qk", Qk)
         self.register_buffer("Rk", Rk)
         self.n_features = self.in_dim = int(dim)
@@ -55,6 +59,8 @@ class LQRFeatures(nn.Module):
 
 def expert_gains(dim: int, omega, gamma: float) -> torch.Tensor:
     """The Riccati-optimal diagonal gains ``theta*`` (``u = theta* * x``) for ``omega`` (A = B = I)."""
+    from envs.lqr import lqr_irl_matrices, riccati_gain
+
     Q, R = lqr_irl_matrices(dim, omega)
     eye = torch.eye(dim, dtype=torch.float64)
     K = riccati_gain(eye, eye, Q, R, gamma)
@@ -65,7 +71,15 @@ def _errors(estimates, omega):
     return torch.stack([(e.omega - omega).norm() for e in estimates])
 
 
-def _one_count(c: dict, dim: int, N: int, omega: torch.Tensor, mu: torch.Tensor, seed: int, timer: Timer) -> dict:
+def _one_count(c: dict, dim: int, N: int, omega: torch.Tensor, mu: torch.Tensor, seed: int, timer) -> dict:
+    from envs.lqr import LQREnv
+
+    from ..models import DiagonalGainModel
+    from ..phase1 import NormalWishartPrior, fit_gaussian, map_params, mle_params
+    from ..phase2 import em_irl, solve_girl, solve_some_irl, some_irl_terms
+    from ..phase2.gradients import GPOMDPAccumulator, reinforce_matrix
+    from .common import env_seed, generator, rollout
+
     R, T, gamma = int(c["repetitions"]), int(c["horizon"]), float(c["gamma"])
     feats, model = LQRFeatures(dim), DiagonalGainModel(dim)
     eye = torch.eye(dim, dtype=torch.float64)
@@ -132,12 +146,17 @@ def _one_count(c: dict, dim: int, N: int, omega: torch.Tensor, mu: torch.Tensor,
 
 def run_lqr(c: dict, seed: int, log=print):
     """The sweep; returns ``(results, figures)`` with ``figures = {file name: PNG bytes}``."""
+    from .common import Timer, stats
+    from .config import lqr_omega
+    from .plots import error_vs_count
+
     timer, results, figures = Timer(), {}, {}
     counts = [int(n) for n in c["counts"]]
     methods = [m for m in METHODS if m in c["methods"]]
+    omegas = lqr_omega(c)
     for dim in c["dims"]:
         tag = f"{int(dim)}d"
-        omega = torch.as_tensor(c["omega"][f"dim{int(dim)}"], dtype=torch.float64)
+        omega = torch.tensor(omegas[int(dim)], dtype=torch.float64)
         mu = expert_gains(int(dim), omega, float(c["gamma"]))
         errs = {m: {} for m in methods}
         for N in counts:

@@ -47,7 +47,7 @@ def _means(s):
 
 
 @pytest.mark.parametrize("override,key", [
-    ("irl.counts=[1]", "irl.counts"), ("irl.omega.dim2=[0.5,0.6]", "irl.omega.dim2"),
+    ("irl.counts=[1]", "irl.counts"), ("+irl.omega.dim2=[0.5,0.6]", "irl.omega.dim2"), ("irl.omega=[0.5,0.5]", "irl.omega"),
     ("irl.methods=[no_such_method]", "irl.methods"), ("irl.baseline=median", "irl.baseline"),
     ("irl.counts=[2,10]", "irl.counts"),          # MLE / MAP need more trajectories than the 3 parameters
 ])
