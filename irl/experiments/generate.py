@@ -24,46 +24,52 @@ import torch
 
 from .lqr import DEFAULT_OMEGA
 
-__all__ = ["expert_rollouts", "main", "DEFAULT_OMEGA", "DEFAULT_SPREAD"]
+__all__ = ["expert_rollouts", "expert_distribution", "main", "DEFAULT_OMEGA", "DEFAULT_SPREAD"]
 
 
 DEFAULT_SPREAD = {"lqr": 1e-3, "nls": 0.1}
+
+
+def expert_distribution(env_name: str, dim: int = 2, omega=None, spread: float | None = None):
+    """``(mu [P], var)``: the experts' parameters are ``theta_i ~ N(mu, var I)``.  On the LQR ``mu`` is the
+    optimal diagonal gain of the reward weights ``omega`` (default :data:`DEFAULT_OMEGA`, length ``dim``,
+    on the simplex) under the env's discount, on NLS the thesis's mean; ``var`` is ``spread`` (default
+    :data:`DEFAULT_SPREAD`).  Bad values raise a one-line ``ValueError``."""
+    var = DEFAULT_SPREAD[env_name] if spread is None else float(spread)
+    if not var >= 0:
+        raise ValueError(f"expert_rollouts: spread (the experts' parameter variance) must be >= 0, got {spread!r}")
+    if env_name == "nls":
+        if omega is not None:
+            raise ValueError("expert_rollouts: omega sets the LQR experts' reward; the NLS experts have a fixed mean")
+        return torch.tensor([6.5178, -2.5994], dtype=torch.float64), var
+    from .lqr import expert_gains
+
+    omega = DEFAULT_OMEGA[dim] if omega is None else [float(w) for w in omega]
+    if len(omega) != dim or min(omega) < 0 or abs(sum(omega) - 1.0) > 1e-9:
+        raise ValueError(f"expert_rollouts: omega must be {dim} non-negative weights summing to 1 (one per "
+                         f"LQR state), got {omega}")
+    return expert_gains(dim, omega, _env_gamma("lqr", dim)), var
 
 
 def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_std: float = 0.0,
                     omega=None, spread: float | None = None, via_env: bool = False):
     """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout, all
     experts stepped at once on plain tensors (:func:`irl.experiments.common.simulate`; ``via_env=True``
-    runs ``env.rollout`` itself, which gives the same TensorDict).
-
-    The experts' parameters are ``theta_i ~ N(mu, spread I)``: on the LQR ``mu`` is the optimal
-    diagonal gain of the reward weights ``omega`` (default :data:`DEFAULT_OMEGA`, length ``dim``, on
-    the simplex), on NLS the thesis's mean; ``spread`` defaults to :data:`DEFAULT_SPREAD`."""
+    runs ``env.rollout`` itself, which gives the same TensorDict).  The experts' parameters are
+    ``theta_i ~ N(mu, spread I)`` (:func:`expert_distribution`), acting deterministically or with
+    Gaussian action noise of std ``action_std``."""
     g = torch.Generator().manual_seed(seed)
-    var = DEFAULT_SPREAD[env_name] if spread is None else float(spread)
-    if not var >= 0:
-        raise ValueError(f"expert_rollouts: spread (the experts' parameter variance) must be >= 0, got {spread!r}")
+    mu, var = expert_distribution(env_name, dim, omega, spread)
+    theta = mu + math.sqrt(var) * torch.randn(n, mu.numel(), generator=g, dtype=torch.float64)
     if env_name == "nls":
         from envs.nls import NLSEnv
 
-        if omega is not None:
-            raise ValueError("expert_rollouts: omega sets the LQR experts' reward; the NLS experts have a fixed mean")
         env = NLSEnv([1, n], dtype=torch.float64, seed=seed + 1)
-        mu = torch.tensor([6.5178, -2.5994], dtype=torch.float64)
-        theta = mu + math.sqrt(var) * torch.randn(n, 2, generator=g, dtype=torch.float64)
         act = lambda x: (theta * x).sum(-1, keepdim=True)  # noqa: E731
     else:
         from envs.lqr import LQREnv
 
-        from .lqr import expert_gains
-
-        omega = DEFAULT_OMEGA[dim] if omega is None else [float(w) for w in omega]
-        if len(omega) != dim or min(omega) < 0 or abs(sum(omega) - 1.0) > 1e-9:
-            raise ValueError(f"expert_rollouts: omega must be {dim} non-negative weights summing to 1 (one per "
-                             f"LQR state), got {omega}")
         env = LQREnv([1, n], dim=dim, dtype=torch.float64, seed=seed + 1)
-        mu = expert_gains(dim, omega, env.gamma)
-        theta = mu + math.sqrt(var) * torch.randn(n, dim, generator=g, dtype=torch.float64)
         act = lambda x: theta * x  # noqa: E731
     noisy = (lambda x: act(x) + action_std * torch.randn(x.shape[:-1] + act(x).shape[-1:], generator=g,
                                                        dtype=torch.float64)) if action_std > 0 else act
@@ -129,14 +135,32 @@ def main(argv=None) -> int:
     from hcgl_torchrl.io.transitions import save_transitions
 
     try:
-        td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std, a.omega, a.spread)
+        td, theta = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std, a.omega, a.spread)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     path = save_transitions(Path(a.out) / "transitions", [td])
     _summary(a, _env_gamma(a.env, a.dim))
-    print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}")
+    _experts_files(a, theta)
+    print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}; their parameter "
+          f"distribution to {Path(a.out) / 'experts.json'}, its mean to {Path(a.out) / 'expert_gain.json'}")
     return 0
+
+
+def _experts_files(a, theta) -> None:
+    """What the experts were, in the formats of ``irl.cli``'s known-parameter flags:
+    ``<out>/experts.json`` (``--known-distribution``: ``mean [P]``, ``cov = spread I [P, P]`` and each
+    trajectory's ``theta [N, P]``, in the buffer's trajectory order) and ``<out>/expert_gain.json``
+    (``--expert-gain``: ``theta = mean``, GIRL's expert when the experts do not spread)."""
+    from pathlib import Path
+
+    from hcgl_torchrl.io.files import atomic_write_text
+
+    mu, var = expert_distribution(a.env, a.dim, a.omega, a.spread)
+    cov = var * torch.eye(mu.numel(), dtype=torch.float64)
+    known = {"mean": mu.tolist(), "cov": cov.tolist(), "theta": theta.tolist()}
+    atomic_write_text(Path(a.out) / "experts.json", json.dumps(known) + "\n")
+    atomic_write_text(Path(a.out) / "expert_gain.json", json.dumps({"theta": mu.tolist()}) + "\n")
 
 
 def _env_gamma(name: str, dim: int) -> float:

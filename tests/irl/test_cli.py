@@ -203,3 +203,127 @@ def test_three_dimensional_lqr_weights_recovered_from_its_features_file(tmp_path
     assert cli.main(args) == 0
     omega = torch.tensor(json.loads((tmp_path / "out" / "reward.json").read_text())["reward"]["omega"])
     assert float((omega - torch.tensor([0.2, 0.7, 0.1])).norm()) < 0.05, omega
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    """``generate lqr`` data (200 deterministic experts) with its experts.json / expert_gain.json."""
+    from irl.experiments import generate
+
+    run = tmp_path_factory.mktemp("gen") / "run"
+    assert generate.main(["lqr", "--n", "200", "--seed", "4", "--out", str(run)]) == 0
+    return run
+
+
+def _library_some_irl(theta, mean, cov, n, seed):
+    """SOME-IRL with the known distribution as irl/experiments/lqr.py runs it: the experts' rollouts
+    streamed through LQRFeatures (irl.experiments.common.rollout), some_irl_terms, solve_some_irl."""
+    from envs.lqr import LQREnv
+    from irl.experiments.common import rollout
+    from irl.experiments.lqr import LQRFeatures
+    from irl.phase2 import solve_some_irl, some_irl_terms
+
+    env = LQREnv([1, n], dim=2, dtype=torch.float64, seed=seed + 1)
+    _, Phi = rollout(env, lambda x, t: theta * x, 50, LQRFeatures(2), 0.9, keep=False)
+    M, _ = some_irl_terms(theta.unsqueeze(0), Phi, mean.unsqueeze(0), cov.unsqueeze(0), "optimal")
+    return solve_some_irl(M[0], None, Phi[0]).omega
+
+
+def test_known_distribution_equals_the_library_call(generated, tmp_path):
+    """--known-distribution experts.json (mean, cov = spread I, each trajectory's theta, as generate wrote
+    them) gives the omega of lqr.py's known-distribution SOME-IRL on the same experts to 1e-12; without
+    theta in the file the per-trajectory MLE of these noiseless experts stands in for it (1e-9)."""
+    known = json.loads((generated / "experts.json").read_text())
+    theta, mean, cov = (torch.tensor(known[k], dtype=torch.float64) for k in ("theta", "mean", "cov"))
+    assert torch.equal(cov, 1e-3 * torch.eye(2, dtype=torch.float64)) and theta.shape == (200, 2)
+    want = _library_some_irl(theta, mean, cov, 200, seed=4)
+    base = [a for a in _args(generated / "transitions", tmp_path / "o") if a not in ("--gamma", "0.9")]
+    assert cli.main([*base, "--known-distribution", str(generated / "experts.json")]) == 0
+    rep = json.loads((tmp_path / "o" / "reward.json").read_text())
+    assert rep["phase1"]["theta"] == "given"
+    torch.testing.assert_close(torch.tensor(rep["reward"]["omega"], dtype=torch.float64), want, rtol=0, atol=1e-12)
+    assert float((want - torch.tensor([0.3, 0.7], dtype=torch.float64)).norm()) < 0.02
+    import numpy as np
+
+    np.savez(tmp_path / "no_theta.npz", mean=mean.numpy(), cov=cov.numpy())
+    out = tmp_path / "o2"
+    assert cli.main([*base[:-1], str(out), "--known-distribution", str(tmp_path / "no_theta.npz")]) == 0
+    rep = json.loads((out / "reward.json").read_text())
+    assert rep["phase1"]["theta"] == "per-trajectory MLE"
+    torch.testing.assert_close(torch.tensor(rep["reward"]["omega"], dtype=torch.float64), want, rtol=0, atol=1e-9)
+
+
+def test_expert_gain_is_girls_exact_policy(tmp_path):
+    """generate lqr --spread 0 --action-std 0.05: every trajectory from the one Gaussian expert
+    u ~ N(theta* x, 0.05^2); --method girl --expert-gain expert_gain.json (theta = theta*) equals the
+    library's GIRL (girl_terms + solve_girl) with that theta to 1e-12 and lands near omega* = (0.3, 0.7)."""
+    from irl import Demonstrations, DiagonalGainModel
+    from irl.experiments import generate
+    from irl.experiments.lqr import LQRFeatures
+    from irl.phase2 import solve_girl
+    from irl.phase2.girl import girl_terms
+
+    run = tmp_path / "run"
+    assert generate.main(["lqr", "--n", "300", "--spread", "0", "--action-std", "0.05", "--out", str(run)]) == 0
+    gain = torch.tensor(json.loads((run / "expert_gain.json").read_text())["theta"], dtype=torch.float64)
+    args = [a for a in _args(run / "transitions", tmp_path / "o") if a not in ("--gamma", "0.9")]
+    assert cli.main([*args, "--method", "girl", "--expert-gain", str(run / "expert_gain.json"),
+                     "--action-std", "0.05"]) == 0
+    rep = json.loads((tmp_path / "o" / "reward.json").read_text())
+    demos = Demonstrations.from_buffer(run / "transitions")
+    M, Phi = girl_terms(DiagonalGainModel(2), demos, gain, 0.05, LQRFeatures(2), 0.9)
+    want = solve_girl(M, Phi).omega
+    assert rep["phase1"]["policy_params"] == gain.tolist()
+    torch.testing.assert_close(torch.tensor(rep["reward"]["omega"], dtype=torch.float64), want, rtol=0, atol=1e-12)
+    assert float((want - torch.tensor([0.3, 0.7], dtype=torch.float64)).norm()) < 0.1
+
+
+def test_known_parameter_files_are_checked(generated, tmp_path, capsys):
+    """Each bad --known-distribution / --expert-gain file or flag combination: one line naming the file,
+    the shape found and the one expected; exit status 2, nothing written."""
+    base = [a for a in _args(generated / "transitions", tmp_path / "o") if a not in ("--gamma", "0.9")]
+    out = tmp_path / "o"
+
+    def write(name, **arrays):
+        p = tmp_path / name
+        p.write_text(json.dumps(arrays))
+        return str(p)
+
+    eye = [[1e-3, 0.0], [0.0, 1e-3]]
+    for f, needle in (
+            (write("m3.json", mean=[-0.5, -0.7, 0.1], cov=eye), "m3.json: mean has shape [3], expected [2]"),
+            (write("c23.json", mean=[-0.5, -0.7], cov=[[1, 0, 0], [0, 1, 0]]), "cov has shape [2, 3], expected [2, 2]"),
+            (write("t.json", mean=[-0.5, -0.7], cov=eye, theta=[[-0.5, -0.7]] * 199),
+             "theta has shape [199, 2], expected [200, 2] (200 trajectories x 2 parameters)"),
+            (write("sing.json", mean=[-0.5, -0.7], cov=[[1e-3, 0.0], [0.0, 0.0]]), "not a symmetric positive-definite"),
+            (write("nocov.json", mean=[-0.5, -0.7]), "missing ['cov'], it holds ['mean']"),
+            (str(tmp_path / "none.json"), "--known-distribution: no file"),
+            (write("x.txt", mean=[0.0]), "unknown format '.txt'")):
+        _fails([*base, "--known-distribution", f], capsys, needle, out)
+    _fails([*base, "--method", "girl", "--expert-gain", write("g.json", theta=[1.0, 2.0, 3.0])], capsys,
+           "g.json: theta has shape [3], expected [2] (the 2 parameters of the policy model)", out)
+    good = str(generated / "experts.json")
+    _fails([*base, "--known-distribution", good, "--method", "girl"], capsys, "not --method girl", out)
+    _fails([*base, "--known-distribution", good, "--pca", "2"], capsys, "skips phase 1 (the experts' distribution "
+           "is given): drop --pca", out)
+    _fails([*base, "--expert-gain", str(generated / "expert_gain.json")], capsys, "add --method girl", out)
+    for line in capsys.readouterr().err.splitlines():
+        assert line.startswith("error: ")
+
+
+def test_importing_the_cli_and_recovering_lqr_weights_never_import_torchrl(lqr_buffer, tmp_path):
+    """Cold start: `import irl.cli` (what --help needs) loads neither torch nor TorchRL, tensordict, cvxpy,
+    matplotlib or Hydra; a whole recovery from a transitions/ folder loads torch, Hydra (the features
+    YAML) and cvxpy (the QP) but still neither TorchRL nor tensordict nor matplotlib (fresh process)."""
+    import subprocess
+    import sys
+
+    heavy = ("torch", "torchrl", "tensordict", "cvxpy", "matplotlib", "hydra")
+    code = ("import sys; import irl.cli as c; before = [m for m in %r if m in sys.modules]; "
+            "rc = c.main(%r); print(before, rc, [m for m in %r if m in sys.modules])"
+            % (heavy, _args(lqr_buffer, tmp_path / "o"), heavy))
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    line = res.stdout.strip().splitlines()[-1]
+    assert line == "[] 0 ['torch', 'cvxpy', 'hydra']", line
+    assert "INFO" not in res.stdout + res.stderr

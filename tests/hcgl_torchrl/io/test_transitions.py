@@ -12,7 +12,8 @@ from tensordict import TensorDict
 
 from hcgl_torchrl.io.transitions import (CHECKSUMS, SLEEP_BEFORE_RENAME, BufferIntegrityError, UncheckedBufferWarning,
                                          buffer_checksums, check_buffer_folder, flatten_steps, load_transitions,
-                                         remove_stray, save_transitions, stray_folder, write_transitions)
+                                         read_transitions, remove_stray, save_transitions, stray_folder,
+                                         write_transitions)
 
 R, E, T = 1, 4, 10   # 40 rows: observation [40, 2] float64 = 640 bytes, action [40, 1] float64 = 320 bytes
 
@@ -179,6 +180,31 @@ def test_the_docs_example_prints_what_docs_train_md_says(tmp_path, monkeypatch):
         exec(compile(code, "docs/train.md", "exec"), {"__name__": "docs_example"})
     assert out.getvalue() == printed == "{'len': 30, 'capacity': 30, 'checksum': True}\ntorch.Size([30]) 1 2 4\n"
     assert (tmp_path / "my_run" / "transitions" / CHECKSUMS).is_file()
+
+
+def test_read_transitions_gives_the_rows_of_torchrls_loader(saved, tmp_path):
+    """read_transitions (torch alone) returns every leaf of load_transitions(folder)[:] with the same
+    values, dtypes and key names, here checked against the hand-laid rows too; on a plain rb.dumps
+    folder holding 40 of 64 rows, the 40 stored ones; a truncated file is refused the same way."""
+    from torchrl.data import LazyMemmapStorage, TensorDictReplayBuffer
+
+    cols, ref = read_transitions(saved), load_transitions(saved)[:]
+    assert set(cols) == set(ref.keys(include_nested=True, leaves_only=True))
+    for k, v in cols.items():
+        assert v.dtype == ref[k].dtype and torch.equal(v, ref[k]), k
+    flat = flatten_steps([_steps()])
+    assert torch.equal(cols[("next", "observation")], flat["next", "observation"])
+    assert cols["observation"][13].tolist() == [100.0 + 3, -3.0]                    # env 1, t 3
+    rb = TensorDictReplayBuffer(storage=LazyMemmapStorage(64, scratch_dir=tmp_path / "scratch"))
+    rb.extend(flat)
+    rb.dumps(tmp_path / "mine")
+    with pytest.warns(UncheckedBufferWarning):
+        cols = read_transitions(tmp_path / "mine")
+    assert cols["action"].shape == (40, 1) and torch.equal(cols[("next", "done")], flat["next", "done"])
+    f = saved / "storage" / "action.memmap"
+    f.write_bytes(f.read_bytes()[:100])
+    with pytest.raises(BufferIntegrityError, match="100 bytes, expected 320"):
+        read_transitions(saved)
 
 
 def test_the_format_and_irl_import_nothing_of_the_trainer():
