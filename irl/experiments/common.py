@@ -23,22 +23,42 @@ def env_seed(seed: int, *tags: int) -> int:
     return int(torch.randint(0, 2 ** 62, (), generator=generator(seed, *tags)))
 
 
-@torch.no_grad()
-def simulate(env, act, steps: int, via_env: bool = False):
-    """Yield ``(t, x, u, x_next, reward, terminated)`` for ``steps`` steps of ``env`` (batch ``[R, N]``, every
-    run and expert at once) under ``u = act(x, t)``.
+def _transition(env, with_reward: bool):
+    """``(x, u) -> (x_next, reward or None)`` of ``env``: the environment's own transition function
+    (``BatchedEnv._dynamics``, what ``env.step`` computes); on the LQR without the reward, only its
+    linear map ``x' = A x + B u`` (the same expression as its ``_dynamics``, so the same numbers: the
+    reward's two quadratic forms cost more than the step itself)."""
+    from envs.lqr import LQREnv
 
-    The steps apply the environment's own transition function (``BatchedEnv._dynamics``, what
-    ``env.step`` computes) to plain tensors: one ``env.reset()`` for the start states, then no
-    TensorDict, spec check or ``step_mdp`` per step, which is what made the expert data cost more than
-    the IRL that reads them.  The random draws are the same, in the same order (start states and
-    dynamics noise from the env's generator, actions from ``act``), so the numbers equal those of
-    ``env.step`` (``via_env=True``, the TorchRL step path, kept for the tests that compare the two).
-    The rollout runs through ``done`` as ``env.step`` does (the LQR and NLS never terminate; a step past
-    the horizon is only flagged ``truncated``)."""
+    if isinstance(env, LQREnv) and not with_reward and env.device.type == "cpu":
+        # numpy's matmul of [R, N, d] by a d x d matrix is several times cheaper than torch's at these sizes
+        # (the tensors share memory; no copy)
+        A_T, B_T = env.A.T.numpy(), env.B.T.numpy()
+        return lambda x, u: (torch.from_numpy(x.numpy() @ A_T + u.numpy() @ B_T), None)
+
+    def step(x, u):
+        x2, r, _ = env._dynamics(x, u)
+        return x2, r
+
+    return step
+
+
+@torch.no_grad()
+def simulate(env, act, steps: int, via_env: bool = False, with_reward: bool = False):
+    """Yield ``(t, x, u, x_next, reward)`` for ``steps`` steps of ``env`` (batch ``[R, N]``, every run and
+    expert at once) under ``u = act(x, t)``; ``reward`` is ``None`` unless ``with_reward``.
+
+    The steps apply the environment's transition function (:func:`_transition`) to plain tensors: one
+    ``env.reset()`` for the start states, then no TensorDict, spec check or ``step_mdp`` per step, which
+    is what made the expert data cost more than the IRL that reads them.  The random draws are the
+    same, in the same order (start states and dynamics noise from the env's generator, actions from
+    ``act``), so the numbers equal those of ``env.step`` (``via_env=True``, the TorchRL step path, kept
+    for the tests that compare the two).  The rollout runs through ``done`` as ``env.step`` does (the
+    LQR and NLS never terminate; a step past the horizon is only flagged ``truncated``)."""
     td = env.reset()
     x = td["observation"]
     state_t = td["t"]
+    step = None if via_env else _transition(env, with_reward)
     for t in range(steps):
         u = act(x, t).to(x.dtype)
         if via_env:
@@ -46,8 +66,8 @@ def simulate(env, act, steps: int, via_env: bool = False):
 
             td["action"] = u
             td = env.step(td)
-            x2, r, term = td["next", "observation"], td["next", "reward"], td["next", "terminated"]
-            yield t, x, u, x2, r, term
+            x2 = td["next", "observation"]
+            yield t, x, u, x2, td["next", "reward"]
             td = step_mdp(td)
             x = td["observation"]
             continue
@@ -55,8 +75,8 @@ def simulate(env, act, steps: int, via_env: bool = False):
             env._check_action(u)
         if env.check_finite:
             env._check_finite_action(u, state_t + t)
-        x2, r, term = env._dynamics(x, u)
-        yield t, x, u, x2, r, term
+        x2, r = step(x, u)
+        yield t, x, u, x2, r
         x = x2
 
 
@@ -70,7 +90,7 @@ def rollout(env, act, steps: int, features=None, gamma: float = 1.0, keep: bool 
     by step (the per-step features are never stored).  ``on_step(t, x, u, x_next, phi_t)`` sees every
     step (GIRL's streaming GPOMDP)."""
     rec, Phi = ([], [], []), None
-    for t, x, u, x2, _, _ in simulate(env, act, steps, via_env):
+    for t, x, u, x2, _ in simulate(env, act, steps, via_env):
         phi = None
         if features is not None:
             phi = features(x, u, x2).to(torch.float64)

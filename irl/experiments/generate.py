@@ -85,22 +85,29 @@ def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_s
 def _as_rollout(env, act):
     """:func:`~irl.experiments.common.simulate` over the horizon, stacked into ``env.rollout``'s TensorDict
     ``[*batch, T]`` (``observation``, ``t``, the done flags, ``action`` and their ``next`` values with the
-    reward): the format :func:`hcgl_torchrl.io.transitions.save_transitions` writes."""
+    reward): the format :func:`hcgl_torchrl.io.transitions.save_transitions` writes.  The LQR's
+    rewards (deterministic) are computed for all steps at once after the rollout, by its own
+    ``_dynamics``; a noisy env's come with each step."""
     from tensordict import TensorDict
+
+    from envs.lqr import LQREnv
 
     from .common import simulate
 
     T, B = env.horizon, tuple(env.batch_size)
-    xs, us, x2s, rs, terms = (list(v) for v in zip(*((x, u, x2, r, term)
-                                                      for _, x, u, x2, r, term in simulate(env, act, T))))
+    later = isinstance(env, LQREnv)
+    xs, us, x2s, rs = (list(v) for v in zip(*((x, u, x2, r) for _, x, u, x2, r
+                                              in simulate(env, act, T, with_reward=not later))))
     stack = lambda v: torch.stack(v, len(B))  # noqa: E731
-    term = stack(terms)
+    obs, action = stack(xs), stack(us)
+    _, reward, term = env._dynamics(obs, action) if later else (None, stack(rs), None)
+    term = torch.zeros_like(reward, dtype=torch.bool) if term is None else term
     t = torch.arange(T + 1, dtype=torch.int64).view(*(1,) * len(B), T + 1, 1).expand(*B, T + 1, 1)
     trunc = (t[..., 1:, :] >= T) & ~term
     false = torch.zeros_like(term)
-    nxt = {"observation": stack(x2s), "t": t[..., 1:, :].clone(), "reward": stack(rs), "done": term | trunc,
+    nxt = {"observation": stack(x2s), "t": t[..., 1:, :].clone(), "reward": reward, "done": term | trunc,
            "terminated": term, "truncated": trunc}
-    return TensorDict({"observation": stack(xs), "t": t[..., :-1, :].clone(), "action": stack(us),
+    return TensorDict({"observation": obs, "t": t[..., :-1, :].clone(), "action": action,
                        "done": false, "terminated": false.clone(), "truncated": false.clone(), "next": nxt},
                       batch_size=[*B, T])
 

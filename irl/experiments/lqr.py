@@ -47,14 +47,17 @@ class LQRFeatures(nn.Module):
         Qk, Rk = lqr_basis(int(dim))
         self.register_buffer("Qk", Qk)
         self.register_buffer("Rk", Rk)
+        # the basis is diagonal: x'Q_k x = sum_i Q_k[i, i] x_i^2 (a matmul, several times cheaper than the
+        # quadratic-form einsum over every (i, j); the streamed rollouts evaluate it at every step)
+        self.register_buffer("q", torch.diagonal(Qk, dim1=-2, dim2=-1).T.contiguous())   # [dim, K]
+        self.register_buffer("r", torch.diagonal(Rk, dim1=-2, dim2=-1).T.contiguous())
         self.n_features = self.in_dim = int(dim)
 
     def forward(self, x, u, x_next):
         if x.shape[-1] != self.in_dim or u.shape[-1] != self.in_dim:
             raise ValueError(f"LQRFeatures: expected states and actions of size {self.in_dim}, got "
                              f"{list(x.shape)} and {list(u.shape)}")
-        return -(torch.einsum("...i,kij,...j->...k", x, self.Qk.to(x.dtype), x)
-                 + torch.einsum("...i,kij,...j->...k", u, self.Rk.to(u.dtype), u))
+        return -((x * x) @ self.q.to(x.dtype) + (u * u) @ self.r.to(u.dtype))
 
 
 def expert_gains(dim: int, omega, gamma: float) -> torch.Tensor:
