@@ -98,6 +98,8 @@ def known_distribution(path: str, model, demos) -> dict:
         if key in a and _shape(a[key]) != want:
             extra = f" ({N} trajectories x {P} parameters)" if key == "theta" else f" ({what})"
             raise DemonstrationError(f"{flag} {path}: {key} has shape {_shape(a[key])}, expected {want}{extra}")
+        if key in a and not bool(a[key].isfinite().all()):
+            raise DemonstrationError(f"{flag} {path}: {key} holds NaN or infinite values; give finite numbers")
     cov = a["cov"]
     if not bool(torch.isfinite(cov).all()) or not torch.allclose(cov, cov.T, rtol=1e-9, atol=1e-12) or \
             float(torch.linalg.eigvalsh(0.5 * (cov + cov.T))[0]) <= 0:
@@ -112,6 +114,8 @@ def expert_gain(path: str, model) -> "torch.Tensor":
     if _shape(theta) != [model.n_params]:
         raise DemonstrationError(f"--expert-gain {path}: theta has shape {_shape(theta)}, expected "
                                  f"[{model.n_params}] (the {model.n_params} parameters of the policy model)")
+    if not bool(theta.isfinite().all()):
+        raise DemonstrationError(f"--expert-gain {path}: theta holds NaN or infinite values; give finite numbers")
     return theta
 
 

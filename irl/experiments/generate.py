@@ -7,7 +7,10 @@ training run:
 
 The experts are the thesis's: NLS ``u = theta' x``, ``theta ~ N([6.5178, -2.5994], 0.1 I)``; LQR
 ``u = theta * x`` (diagonal gains) with ``theta ~ N(Riccati gains of omega*, 1e-3 I)`` (``--action-std``
-adds Gaussian action noise).  One trajectory per environment, all steps saved.  Ship (difficult preset):
+adds Gaussian action noise).  One trajectory per environment, all steps saved, with what the experts
+were beside them: ``experts.json`` (``mean``, ``cov``, each trajectory's ``theta``, for ``irl.cli
+--known-distribution``) and ``expert_gain.json`` (``theta = mean``, for ``--expert-gain``).  The
+rollouts step all experts at once on plain tensors (:func:`irl.experiments.common.simulate`).  Ship (difficult preset):
 ``theta ~ N(theta_R, 0.1 I)`` over the 3x3x6x2 RBFs, ``theta_R`` trained by REINFORCE first
 (``--iterations``) or read from ``--theta`` (a ``torch.save``d ``[108]`` tensor); the trajectories end at
 the gate, out of the field or after ``--horizon`` steps, and are saved by

@@ -297,6 +297,7 @@ def test_known_parameter_files_are_checked(generated, tmp_path, capsys):
              "theta has shape [199, 2], expected [200, 2] (200 trajectories x 2 parameters)"),
             (write("sing.json", mean=[-0.5, -0.7], cov=[[1e-3, 0.0], [0.0, 0.0]]), "not a symmetric positive-definite"),
             (write("nocov.json", mean=[-0.5, -0.7]), "missing ['cov'], it holds ['mean']"),
+            (write("inf.json", mean=[-0.5, float("inf")], cov=eye), "mean holds NaN or infinite values"),
             (str(tmp_path / "none.json"), "--known-distribution: no file"),
             (write("x.txt", mean=[0.0]), "unknown format '.txt'")):
         _fails([*base, "--known-distribution", f], capsys, needle, out)
