@@ -43,7 +43,6 @@ def _transition(env, with_reward: bool):
     return step
 
 
-@torch.no_grad()
 def simulate(env, act, steps: int, via_env: bool = False, with_reward: bool = False):
     """Yield ``(t, x, u, x_next, reward)`` for ``steps`` steps of ``env`` (batch ``[R, N]``, every run and
     expert at once) under ``u = act(x, t)``; ``reward`` is ``None`` unless ``with_reward``.
@@ -54,13 +53,17 @@ def simulate(env, act, steps: int, via_env: bool = False, with_reward: bool = Fa
     same, in the same order (start states and dynamics noise from the env's generator, actions from
     ``act``), so the numbers equal those of ``env.step`` (``via_env=True``, the TorchRL step path, kept
     for the tests that compare the two).  The rollout runs through ``done`` as ``env.step`` does (the
-    LQR and NLS never terminate; a step past the horizon is only flagged ``truncated``)."""
+    LQR and NLS never terminate; a step past the horizon is only flagged ``truncated``).  Iterate it under
+    ``torch.no_grad()`` (as :func:`rollout` does; a generator decorated with it would re-enter the
+    context at every step)."""
     td = env.reset()
     x = td["observation"]
     state_t = td["t"]
     step = None if via_env else _transition(env, with_reward)
     for t in range(steps):
-        u = act(x, t).to(x.dtype)
+        u = act(x, t)
+        if u.dtype != x.dtype:
+            u = u.to(x.dtype)
         if via_env:
             from torchrl.envs.utils import step_mdp
 
@@ -93,7 +96,9 @@ def rollout(env, act, steps: int, features=None, gamma: float = 1.0, keep: bool 
     for t, x, u, x2, _ in simulate(env, act, steps, via_env):
         phi = None
         if features is not None:
-            phi = features(x, u, x2).to(torch.float64)
+            phi = features(x, u, x2)
+            if phi.dtype != torch.float64:
+                phi = phi.to(torch.float64)
             Phi = gamma ** t * phi if Phi is None else Phi + gamma ** t * phi
         if on_step is not None:
             on_step(t, x, u, x2, phi)

@@ -99,8 +99,9 @@ def _as_rollout(env, act):
 
     T, B = env.horizon, tuple(env.batch_size)
     later = isinstance(env, LQREnv)
-    xs, us, x2s, rs = (list(v) for v in zip(*((x, u, x2, r) for _, x, u, x2, r
-                                              in simulate(env, act, T, with_reward=not later))))
+    with torch.no_grad():
+        xs, us, x2s, rs = (list(v) for v in zip(*((x, u, x2, r) for _, x, u, x2, r
+                                                  in simulate(env, act, T, with_reward=not later))))
     stack = lambda v: torch.stack(v, len(B))  # noqa: E731
     obs, action = stack(xs), stack(us)
     _, reward, term = env._dynamics(obs, action) if later else (None, stack(rs), None)
@@ -176,12 +177,12 @@ def _experts_files(a, theta) -> None:
 def _env_gamma(name: str, dim: int) -> float:
     """The discount of the environment the experts of :func:`expert_rollouts` act in."""
     if name == "nls":
-        from envs.nls import NLSEnv
+        from envs.nls import NLSParams
 
-        return float(NLSEnv([1]).gamma)
-    from envs.lqr import LQREnv
+        return float(NLSParams().gamma)
+    from envs.lqr import LQRParams
 
-    return float(LQREnv([1], dim=dim).gamma)
+    return float(LQRParams(dim=dim).gamma)
 
 
 def _summary(a, gamma: float) -> None:

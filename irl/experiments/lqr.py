@@ -57,6 +57,11 @@ class LQRFeatures(nn.Module):
         if x.shape[-1] != self.in_dim or u.shape[-1] != self.in_dim:
             raise ValueError(f"LQRFeatures: expected states and actions of size {self.in_dim}, got "
                              f"{list(x.shape)} and {list(u.shape)}")
+        if x.device.type == "cpu" and x.dtype == u.dtype == torch.float64 and not (x.requires_grad or u.requires_grad):
+            # the same expression in numpy, on the tensors' memory: its small matmuls cost a fraction of
+            # torch's per call, and the streamed rollouts call this once per step
+            xn, un = x.numpy(), u.numpy()
+            return torch.from_numpy(-((xn * xn) @ self.q.numpy() + (un * un) @ self.r.numpy()))
         return -((x * x) @ self.q.to(x.dtype) + (u * u) @ self.r.to(u.dtype))
 
 

@@ -25,6 +25,8 @@ def test_lqr_features_give_the_env_reward(dim, omega):
                                rtol=1e-12, atol=1e-9)
     x, u = td["observation"][0], td["action"][0]
     torch.testing.assert_close(LQRFeatures(dim)(x, u, x), env.reward_features(x, u))
+    xg = x.clone().requires_grad_()                                    # the torch path (autograd) agrees
+    torch.testing.assert_close(LQRFeatures(dim)(xg, u, x).detach(), env.reward_features(x, u))
 
 
 def test_lqr_features_of_another_size_are_named():
