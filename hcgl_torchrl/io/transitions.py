@@ -29,10 +29,14 @@ import shutil
 import time
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
 from .files import atomic_write_text
+
+if TYPE_CHECKING:                 # annotations only: the writers import tensordict themselves
+    from tensordict import TensorDictBase
 
 __all__ = ["BufferIntegrityError", "UncheckedBufferWarning", "CHECKSUMS", "CHECKSUM_FORMAT", "CHECKSUM_ALGORITHM",
            "SLEEP_BEFORE_RENAME", "flatten_steps", "write_transitions", "save_transitions", "stray_folder",
@@ -56,7 +60,7 @@ class UncheckedBufferWarning(UserWarning):
 
 
 # ---------------------------------------------------------------------- writing
-def flatten_steps(batches) -> "TensorDictBase":
+def flatten_steps(batches) -> TensorDictBase:
     """Steps ``[R, E, T_k]`` (a list of TensorDicts, concatenated along time) as flat transitions
     ``[R * E * T]``, one row per environment step in (run, env, time) order, with the ``run`` and
     ``env`` indices added as ``[1]`` int64 entries (the time index is whatever the steps hold, ``t``
@@ -82,7 +86,7 @@ def stray_folder(folder) -> Path:
     return folder.parent / f".{folder.name}.tmp"
 
 
-def write_transitions(folder, flat: "TensorDictBase") -> Path:
+def write_transitions(folder, flat: TensorDictBase) -> Path:
     """Write flat transitions ``[M]`` to ``folder`` in the format of the module docstring: dumped under
     :func:`stray_folder`, the sidecar :func:`buffer_checksums` written last, then renamed into place
     (replacing an earlier ``folder``); returns ``folder``."""

@@ -200,7 +200,13 @@ def _decode(fresh, saved: dict, tag, path, dec, loaded):
     if tag == "__generator__":
         if not isinstance(fresh, torch.Generator):
             raise StateMismatchError(path, f"a torch.Generator in the checkpoint, {type(fresh).__name__} here")
-        fresh.set_state(saved["__generator__"])
+        st = saved["__generator__"].cpu()        # a generator's state is a CPU byte tensor on every device
+        if st.numel() == fresh.get_state().numel():
+            fresh.set_state(st)
+        else:   # another device type's generator (a run resumed on another device): a stream seeded from it
+            from .device import seed_from_state
+
+            fresh.manual_seed(seed_from_state(st))
         return fresh
     if tag == "__np_generator__":
         if not isinstance(fresh, np.random.Generator):

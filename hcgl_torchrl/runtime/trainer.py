@@ -30,6 +30,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 
+from ..io.blocks import add_next_inputs
 from .episodes import EpisodeTracker
 from .waves import SynchronousWaves
 
@@ -105,7 +106,7 @@ class Trainer:
         evaluation its first ``n_episodes`` to *start*, all ended (unbiased, see runtime/episodes)."""
         self.agent.train(learn)
         self.agent.reset_induced()
-        tracker = EpisodeTracker(self.tenv.batch_size, self.gamma)
+        tracker = EpisodeTracker(self.tenv.batch_size, self.gamma, device=self.tenv.device)
         stats: dict = {}
         kept = []
         if n_episodes == 0:
@@ -141,7 +142,8 @@ class Trainer:
     def evaluate(self, epoch: int, keep_batches: bool = False) -> EpochResult:
         t0 = time.perf_counter()
         tracker, _, kept = self._phase(self.eval_episodes, learn=False, keep_batches=keep_batches)
-        self.last_eval_batches = kept
+        # with each control block's next input, so that its induced episodes can be read back (io.blocks)
+        self.last_eval_batches = add_next_inputs(self.agent, kept)
         J, L = tracker.summary(self.eval_episodes)
         return EpochResult(epoch, J, L, wall_s=time.perf_counter() - t0)
 
@@ -182,7 +184,9 @@ def _merge_stats(stats: dict) -> dict:
         keys = {k for s in items for k in s}
         merged = {}
         for k in sorted(keys):
-            vals = [v if torch.is_tensor(v) else torch.tensor(float(v)) for v in (s[k] for s in items if k in s)]
+            # on the host: the epoch's statistics go to metrics.csv and the logger (the phase's end)
+            vals = [v.detach().cpu() if torch.is_tensor(v) else torch.tensor(float(v))
+                    for v in (s[k] for s in items if k in s)]
             try:
                 stacked = torch.stack([v.to(torch.float64) for v in vals])
             except RuntimeError:
