@@ -7,7 +7,10 @@ training run:
 
 The experts are the thesis's: NLS ``u = theta' x``, ``theta ~ N([6.5178, -2.5994], 0.1 I)``; LQR
 ``u = theta * x`` (diagonal gains) with ``theta ~ N(Riccati gains of omega*, 1e-3 I)`` (``--action-std``
-adds Gaussian action noise).  One trajectory per environment, all steps saved.  Ship (difficult preset):
+adds Gaussian action noise).  One trajectory per environment, all steps saved, with what the experts
+were beside them: ``experts.json`` (``mean``, ``cov``, each trajectory's ``theta``, for ``irl.cli
+--known-distribution``) and ``expert_gain.json`` (``theta = mean``, for ``--expert-gain``).  The
+rollouts step all experts at once on plain tensors (:func:`irl.experiments.common.simulate`).  Ship (difficult preset):
 ``theta ~ N(theta_R, 0.1 I)`` over the 3x3x6x2 RBFs, ``theta_R`` trained by REINFORCE first
 (``--iterations``) or read from ``--theta`` (a ``torch.save``d ``[108]`` tensor); the trajectories end at
 the gate, out of the field or after ``--horizon`` steps, and are saved by
@@ -21,54 +24,96 @@ import math
 import sys
 
 import torch
-from tensordict.nn import TensorDictModule
 
-__all__ = ["expert_rollouts", "main", "DEFAULT_OMEGA", "DEFAULT_SPREAD"]
+from .lqr import DEFAULT_OMEGA
+
+__all__ = ["expert_rollouts", "expert_distribution", "main", "DEFAULT_OMEGA", "DEFAULT_SPREAD"]
 
 
-DEFAULT_OMEGA = {2: [0.3, 0.7], 3: [0.2, 0.7, 0.1]}
 DEFAULT_SPREAD = {"lqr": 1e-3, "nls": 0.1}
 
 
-def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_std: float = 0.0,
-                    omega=None, spread: float | None = None):
-    """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout.
-
-    The experts' parameters are ``theta_i ~ N(mu, spread I)``: on the LQR ``mu`` is the optimal
-    diagonal gain of the reward weights ``omega`` (default :data:`DEFAULT_OMEGA`, length ``dim``, on
-    the simplex), on NLS the thesis's mean; ``spread`` defaults to :data:`DEFAULT_SPREAD`."""
-    g = torch.Generator().manual_seed(seed)
+def expert_distribution(env_name: str, dim: int = 2, omega=None, spread: float | None = None):
+    """``(mu [P], var)``: the experts' parameters are ``theta_i ~ N(mu, var I)``.  On the LQR ``mu`` is the
+    optimal diagonal gain of the reward weights ``omega`` (default :data:`DEFAULT_OMEGA`, length ``dim``,
+    on the simplex) under the env's discount, on NLS the thesis's mean; ``var`` is ``spread`` (default
+    :data:`DEFAULT_SPREAD`).  Bad values raise a one-line ``ValueError``."""
     var = DEFAULT_SPREAD[env_name] if spread is None else float(spread)
     if not var >= 0:
         raise ValueError(f"expert_rollouts: spread (the experts' parameter variance) must be >= 0, got {spread!r}")
     if env_name == "nls":
-        from envs.nls import NLSEnv
-
         if omega is not None:
             raise ValueError("expert_rollouts: omega sets the LQR experts' reward; the NLS experts have a fixed mean")
+        return torch.tensor([6.5178, -2.5994], dtype=torch.float64), var
+    from .lqr import expert_gains
+
+    omega = DEFAULT_OMEGA[dim] if omega is None else [float(w) for w in omega]
+    if len(omega) != dim or min(omega) < 0 or abs(sum(omega) - 1.0) > 1e-9:
+        raise ValueError(f"expert_rollouts: omega must be {dim} non-negative weights summing to 1 (one per "
+                         f"LQR state), got {omega}")
+    return expert_gains(dim, omega, _env_gamma("lqr", dim)), var
+
+
+def expert_rollouts(env_name: str, n: int, seed: int = 0, dim: int = 2, action_std: float = 0.0,
+                    omega=None, spread: float | None = None, via_env: bool = False):
+    """``(td [1, n, T], theta [n, P])``: one rollout per expert, TorchRL's ``env.rollout`` layout, all
+    experts stepped at once on plain tensors (:func:`irl.experiments.common.simulate`; ``via_env=True``
+    runs ``env.rollout`` itself, which gives the same TensorDict).  The experts' parameters are
+    ``theta_i ~ N(mu, spread I)`` (:func:`expert_distribution`), acting deterministically or with
+    Gaussian action noise of std ``action_std``."""
+    g = torch.Generator().manual_seed(seed)
+    mu, var = expert_distribution(env_name, dim, omega, spread)
+    theta = mu + math.sqrt(var) * torch.randn(n, mu.numel(), generator=g, dtype=torch.float64)
+    if env_name == "nls":
+        from envs.nls import NLSEnv
+
         env = NLSEnv([1, n], dtype=torch.float64, seed=seed + 1)
-        mu = torch.tensor([6.5178, -2.5994], dtype=torch.float64)
-        theta = mu + math.sqrt(var) * torch.randn(n, 2, generator=g, dtype=torch.float64)
         act = lambda x: (theta * x).sum(-1, keepdim=True)  # noqa: E731
     else:
         from envs.lqr import LQREnv
 
-        from .lqr import expert_gains
-
-        omega = DEFAULT_OMEGA[dim] if omega is None else [float(w) for w in omega]
-        if len(omega) != dim or min(omega) < 0 or abs(sum(omega) - 1.0) > 1e-9:
-            raise ValueError(f"expert_rollouts: omega must be {dim} non-negative weights summing to 1 (one per "
-                             f"LQR state), got {omega}")
         env = LQREnv([1, n], dim=dim, dtype=torch.float64, seed=seed + 1)
-        mu = expert_gains(dim, omega, env.gamma)
-        theta = mu + math.sqrt(var) * torch.randn(n, dim, generator=g, dtype=torch.float64)
         act = lambda x: theta * x  # noqa: E731
     noisy = (lambda x: act(x) + action_std * torch.randn(x.shape[:-1] + act(x).shape[-1:], generator=g,
                                                        dtype=torch.float64)) if action_std > 0 else act
-    policy = TensorDictModule(noisy, in_keys=["observation"], out_keys=["action"])
+    if via_env:
+        from tensordict.nn import TensorDictModule
+
+        with torch.no_grad():
+            return env.rollout(env.horizon, policy=TensorDictModule(noisy, in_keys=["observation"],
+                                                                    out_keys=["action"])), theta
+    return _as_rollout(env, lambda x, t: noisy(x)), theta
+
+
+def _as_rollout(env, act):
+    """:func:`~irl.experiments.common.simulate` over the horizon, stacked into ``env.rollout``'s TensorDict
+    ``[*batch, T]`` (``observation``, ``t``, the done flags, ``action`` and their ``next`` values with the
+    reward): the format :func:`hcgl_torchrl.io.transitions.save_transitions` writes.  The LQR's
+    rewards (deterministic) are computed for all steps at once after the rollout, by its own
+    ``_dynamics``; a noisy env's come with each step."""
+    from tensordict import TensorDict
+
+    from envs.lqr import LQREnv
+
+    from .common import simulate
+
+    T, B = env.horizon, tuple(env.batch_size)
+    later = isinstance(env, LQREnv)
     with torch.no_grad():
-        td = env.rollout(env.horizon, policy=policy)
-    return td, theta
+        xs, us, x2s, rs = (list(v) for v in zip(*((x, u, x2, r) for _, x, u, x2, r
+                                                  in simulate(env, act, T, with_reward=not later))))
+    stack = lambda v: torch.stack(v, len(B))  # noqa: E731
+    obs, action = stack(xs), stack(us)
+    _, reward, term = env._dynamics(obs, action) if later else (None, stack(rs), None)
+    term = torch.zeros_like(reward, dtype=torch.bool) if term is None else term
+    t = torch.arange(T + 1, dtype=torch.int64).view(*(1,) * len(B), T + 1, 1).expand(*B, T + 1, 1)
+    trunc = (t[..., 1:, :] >= T) & ~term
+    false = torch.zeros_like(term)
+    nxt = {"observation": stack(x2s), "t": t[..., 1:, :].clone(), "reward": reward, "done": term | trunc,
+           "terminated": term, "truncated": trunc}
+    return TensorDict({"observation": obs, "t": t[..., :-1, :].clone(), "action": action,
+                       "done": false, "terminated": false.clone(), "truncated": false.clone(), "next": nxt},
+                      batch_size=[*B, T])
 
 
 def main(argv=None) -> int:
@@ -101,25 +146,43 @@ def main(argv=None) -> int:
     from hcgl_torchrl.io.transitions import save_transitions
 
     try:
-        td, _ = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std, a.omega, a.spread)
+        td, theta = expert_rollouts(a.env, a.n, a.seed, a.dim, a.action_std, a.omega, a.spread)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     path = save_transitions(Path(a.out) / "transitions", [td])
     _summary(a, _env_gamma(a.env, a.dim))
-    print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}")
+    _experts_files(a, theta)
+    print(f"saved {a.n} {a.env} expert trajectories of {td.batch_size[-1]} steps to {path}; their parameter "
+          f"distribution to {Path(a.out) / 'experts.json'}, its mean to {Path(a.out) / 'expert_gain.json'}")
     return 0
+
+
+def _experts_files(a, theta) -> None:
+    """What the experts were, in the formats of ``irl.cli``'s known-parameter flags:
+    ``<out>/experts.json`` (``--known-distribution``: ``mean [P]``, ``cov = spread I [P, P]`` and each
+    trajectory's ``theta [N, P]``, in the buffer's trajectory order) and ``<out>/expert_gain.json``
+    (``--expert-gain``: ``theta = mean``, GIRL's expert when the experts do not spread)."""
+    from pathlib import Path
+
+    from hcgl_torchrl.io.files import atomic_write_text
+
+    mu, var = expert_distribution(a.env, a.dim, a.omega, a.spread)
+    cov = var * torch.eye(mu.numel(), dtype=torch.float64)
+    known = {"mean": mu.tolist(), "cov": cov.tolist(), "theta": theta.tolist()}
+    atomic_write_text(Path(a.out) / "experts.json", json.dumps(known) + "\n")
+    atomic_write_text(Path(a.out) / "expert_gain.json", json.dumps({"theta": mu.tolist()}) + "\n")
 
 
 def _env_gamma(name: str, dim: int) -> float:
     """The discount of the environment the experts of :func:`expert_rollouts` act in."""
     if name == "nls":
-        from envs.nls import NLSEnv
+        from envs.nls import NLSParams
 
-        return float(NLSEnv([1]).gamma)
-    from envs.lqr import LQREnv
+        return float(NLSParams().gamma)
+    from envs.lqr import LQRParams
 
-    return float(LQREnv([1], dim=dim).gamma)
+    return float(LQRParams(dim=dim).gamma)
 
 
 def _summary(a, gamma: float) -> None:
