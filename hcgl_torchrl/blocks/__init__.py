@@ -4,7 +4,8 @@ from .base import Block, Carried
 from .control import ControlBlock, Learner
 from .function import ConstantBlock, DelayBlock, FunctionBlock
 from .hold import HoldBlock
+from .reward import LinearRewardBlock
 from .selector import SelectorBlock
 
 __all__ = ["Block", "Carried", "ControlBlock", "Learner", "FunctionBlock", "ConstantBlock", "DelayBlock", "HoldBlock",
-           "RewardAccumulator", "SelectorBlock"]
+           "RewardAccumulator", "SelectorBlock", "LinearRewardBlock"]

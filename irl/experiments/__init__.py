@@ -19,6 +19,10 @@ from .config import check_irl_config as _check_lqr_nls
 def check_irl_config(c: dict) -> None:
     """Raise ``ValueError`` naming the first bad key of the ``irl`` group ``c`` (a plain dict): the ship
     experiment's own checks (:func:`.ship.check_ship_config`) or those of the LQR / NLS."""
+    if isinstance(c, dict) and c.get("experiment") == "to_hcgl":  # IRL -> HRL, docs/irl_to_hcgl.md
+        from .to_hcgl import check_to_hcgl_config
+
+        return check_to_hcgl_config(c) and None
     if isinstance(c, dict) and c.get("experiment") == "ship":
         from .ship import check_ship_config
 
@@ -33,6 +37,10 @@ def run(cfg, run_dir, log=print) -> dict:
     from hcgl_torchrl.io.files import atomic_write_bytes, atomic_write_text
 
     c = OmegaConf.to_container(cfg.irl, resolve=True)
+    if isinstance(c, dict) and c.get("experiment") == "to_hcgl":
+        from .to_hcgl import run_to_hcgl
+
+        return run_to_hcgl(cfg, run_dir, log)
     ship = isinstance(c, dict) and c.get("experiment") == "ship"
     check_irl_config(c)
     seed, threads = cfg.get("seed", 0), cfg.get("threads", 1)
@@ -70,6 +78,10 @@ def run(cfg, run_dir, log=print) -> dict:
 
 def report(summary: dict) -> str:
     """A plain-text table of the mean error per method and count."""
+    if summary.get("experiment") == "to_hcgl":
+        from .to_hcgl import report as to_hcgl_report
+
+        return to_hcgl_report(summary)
     lines = [f"{summary['name']}: {summary['repetitions']} repetitions per count, {summary['wall_s']:.1f} s"]
     counts = summary["counts"]
     if summary["experiment"] == "lqr":
