@@ -72,7 +72,7 @@ def _check_errors(text, expected):
 
 
 def test_every_snippet_is_followed_by_its_output():
-    assert PAGE.count("```python") == len(SNIPPETS) == 11
+    assert PAGE.count("```python") == len(SNIPPETS) == 12
 
 
 def test_page_shows_what_the_snippets_print(printed):
@@ -157,6 +157,14 @@ def test_reward_accumulator_modes(printed):
     assert v["episode_discounted"] == pytest.approx(trace(lambda j, d: gamma ** (j - 1)), abs=1e-4)
     assert v["steps"] == [0] + [t - 3 * ((t - 1) // 3) for t in range(1, 8)]
     assert v["sum"][3] == -8 and v["discounted"][3] == -3.25            # the page's worked values
+
+
+def test_linear_reward_block(printed):
+    v = _values(printed[("LinearRewardBlock", 0)])
+    assert v["x"] == [0.0, 1.0, 2.0, 3.0, 4.0]                              # u = 1 from x_0 = 0
+    assert v["R"] == [1 + 2 * t + 3 * t * t for t in range(5)]               # [1, x, x^2] . [1, 2, 3]
+    assert v["C rewards"] == [1 + 2 * t + 3 * t * t for t in range(1, 5)]    # read at the next decision
+    assert v["two runs at x = 2"] == [17.0, 4.0]                             # run 1: x^2
 
 
 def test_hold_block(printed):

@@ -2,7 +2,7 @@
 
 Gradient IRL (thesis Ch. 5, §3.12) recovers a reward linear in features, ``R_omega = phi' omega``
 with ``omega`` on the simplex; the thesis names feeding such a reward back to a hierarchical agent as
-future work (§6).  :class:`LinearRewardBlock` is that reward as an ordinary function block (§4.1.3):
+future work (its conclusions).  :class:`LinearRewardBlock` is that reward as an ordinary function block (§4.1.3):
 its data edges give the state vector ``s`` (and, with ``action_dim``, an action ``a`` as its last
 entries), it outputs ``phi(s, a)' omega`` of size 1, and it plugs into any control block's reward
 edge (``g.reward("R", "C_L")``) in place of a hand-written reward function.

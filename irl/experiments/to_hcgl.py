@@ -1,4 +1,4 @@
-"""IRL -> HRL (the thesis's future work, §6): a reward recovered by SOME-IRL drives a control block.
+"""IRL -> HRL (future work in the thesis's conclusions): a reward recovered by SOME-IRL drives a control block.
 
 ``python train.py +exp=irl_to_hcgl`` (docs/irl_to_hcgl.md), on the small ship-steering field (Fig. 4.1):
 
