@@ -48,6 +48,13 @@ def _n_features(features, where: str) -> int:
     return n
 
 
+def _wraps_state_features(features) -> bool:
+    """An :class:`irl.StateFeatures` (or alike): a reward-feature module that evaluates its state-feature
+    module ``features`` on the state or the next state (``on``)."""
+    return isinstance(getattr(features, "features", None), nn.Module) and getattr(features, "on", None) in ("state",
+                                                                                                           "next")
+
+
 def _takes_transition(features) -> bool:
     """Whether ``features`` is a reward-feature module ``phi(x, u, x')`` (three tensor arguments)."""
     try:
@@ -71,9 +78,8 @@ class LinearReward(nn.Module):
         if isinstance(action_dim, bool) or not isinstance(action_dim, int) or action_dim < 0:
             raise ValueError(f"{where}: action_dim must be an int >= 0 (the trailing entries of the input that are "
                              f"the action), got {action_dim!r}")
-        inner = getattr(features, "features", None)
-        if type(features).__name__ == "StateFeatures" and isinstance(inner, nn.Module):
-            features = inner                      # irl.StateFeatures: its state features on s
+        if _wraps_state_features(features):
+            features = features.features          # irl.StateFeatures: its state features on s
             self.transition = False
         else:
             self.transition = _takes_transition(features)
@@ -190,11 +196,10 @@ class LinearRewardBlock(FunctionBlock):
         return td
 
     @classmethod
-    def from_reward_json(cls, path, features, *, action_dim: int = 0, runs=None) -> "LinearRewardBlock":
+    def from_reward_json(cls, path, features, *, action_dim: int = 0) -> "LinearRewardBlock":
         """The block of a recovered reward: ``path`` is a ``reward.json`` (``{"reward": {"omega": [...]}}``,
         as ``python -m irl.cli`` writes it; ``{"omega": [...]}`` works too, and ``[R, K]`` weights),
-        ``features`` the module or YAML file it was recovered with.  ``runs``: keep only these rows of
-        ``[R, K]`` weights."""
+        ``features`` the module or YAML file it was recovered with."""
         p = Path(path)
         if not p.is_file():
             raise FileNotFoundError(f"LinearRewardBlock.from_reward_json: no file {p}; give the reward.json that "
@@ -213,10 +218,8 @@ class LinearRewardBlock(FunctionBlock):
         except (TypeError, ValueError, RuntimeError):
             raise ValueError(f"{p}: reward.omega is not a list of numbers (got {str(omega)[:60]}); write it again "
                              f"with python -m irl.cli") from None
-        if runs is not None:
-            w = w[torch.as_tensor(runs)] if w.ndim == 2 else w
         feats = load_features(features, f"LinearRewardBlock.from_reward_json({p.name})")
-        inner = getattr(feats, "features", feats) if type(feats).__name__ == "StateFeatures" else feats
+        inner = feats.features if _wraps_state_features(feats) else feats
         K = _n_features(inner, f"{p}")
         declared = data.get("n_features") if isinstance(data, dict) else None
         if w.ndim not in (1, 2) or w.shape[-1] != K or (isinstance(declared, int) and declared != K):

@@ -34,8 +34,6 @@ from hcgl_torchrl.config.fields import coerce, setting
 __all__ = ["ToHCGLSettings", "check_to_hcgl_config", "expert_graph", "record_demonstrations", "heading_features",
            "recover_rewards", "recovered_agent", "true_low_reward", "run_to_hcgl", "report"]
 
-DEMO_KEYS = {"observation": "observation", "action": "action", "next_observation": ("next", "observation")}
-
 
 @dataclass
 class ToHCGLSettings:
@@ -205,8 +203,8 @@ def recovered_agent(runs: int = 1, seed: int = 0, *, reward: str = "", features:
 
     block = LinearRewardBlock.from_reward_json(reward, features)
     if block.omega.ndim == 2 and block.omega.shape[0] != runs:
-        raise ValueError(f"{reward}: reward.omega holds {block.omega.shape[0]} runs' weights, the agent has runs={runs}; "
-                         f"recover one reward per run, or give one omega [K]")
+        raise ValueError(f"{reward}: reward.omega holds {block.omega.shape[0]} runs' weights, the agent has "
+                         f"runs={runs}; recover one reward per run, or give one omega [K]")
     g = hcgl_agent(runs, seed, high=high, low=low, gamma=gamma)
     g.blocks["R_L"] = block                   # same wiring: phi -> R_L -> reward of C_L
     return g

@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from envs import LQREnv
-from hcgl_torchrl import ACTION, STATE, ConstantBlock, ControlBlock, ControlGraph
+from hcgl_torchrl import ACTION, STATE, ControlBlock, ControlGraph
 from hcgl_torchrl.blocks import LinearRewardBlock
 from hcgl_torchrl.features import GaussianRBF, PolynomialBasis
 from irl import StateFeatures
