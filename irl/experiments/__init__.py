@@ -1,4 +1,5 @@
-"""The thesis's IRL experiments, run by ``python train.py +exp=irl_lqr`` / ``+exp=irl_nls`` / ``+exp=irl_ship``.
+"""The thesis's IRL experiments, run by ``python train.py +exp=irl_lqr`` / ``+exp=irl_nls`` / ``+exp=irl_ship``,
+and IRL -> HRL (``+exp=irl_to_hcgl``, :mod:`.to_hcgl`, which trains two HCGL agents and writes its own outputs).
 
 :func:`run` validates the ``irl`` config group, runs the sweep and only then writes the run
 directory: ``config.yaml``, ``summary.json`` (see docs/irl.md) and the figures.  A bad config or a
@@ -18,11 +19,13 @@ from .config import check_irl_config as _check_lqr_nls
 
 def check_irl_config(c: dict) -> None:
     """Raise ``ValueError`` naming the first bad key of the ``irl`` group ``c`` (a plain dict): the ship
-    experiment's own checks (:func:`.ship.check_ship_config`) or those of the LQR / NLS."""
+    experiment's own checks (:func:`.ship.check_ship_config`), IRL -> HRL's (:mod:`.to_hcgl`) or those
+    of the LQR / NLS."""
     if isinstance(c, dict) and c.get("experiment") == "to_hcgl":  # IRL -> HRL, docs/irl_to_hcgl.md
         from .to_hcgl import check_to_hcgl_config
 
-        return check_to_hcgl_config(c) and None
+        check_to_hcgl_config(c)
+        return None
     if isinstance(c, dict) and c.get("experiment") == "ship":
         from .ship import check_ship_config
 
