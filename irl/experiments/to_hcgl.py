@@ -157,6 +157,19 @@ def features_yaml(widths) -> str:
             f"  centers: {[[0.0]] * len(w)}\n  scale: {[[2 * v * v] for v in w]}\n  dims: [0]\n  in_dim: 2\n")
 
 
+#: The policy features of C_L (``u = k e``) for ``python -m irl.cli --policy-features``.
+POLICY_FEATURES_YAML = ("# C_L's policy features for python -m irl.cli --policy-features: the heading error alone "
+                        "(u = k e).\n_target_: hcgl_torchrl.features.PolynomialBasis\nexponents: [[1]]\ndims: [0]\n"
+                        "in_dim: 2\n")
+
+
+def heading_error_feature():
+    """C_L's policy feature: the heading error ``e``, the first entry of C_L's input (``u = k e``)."""
+    from hcgl_torchrl.features import PolynomialBasis
+
+    return PolynomialBasis([[1]], dims=[0], in_dim=2)
+
+
 def recover_rewards(demos, features, s: ToHCGLSettings, data_sets: int) -> list[dict]:
     """SOME-IRL on each data set (trajectories of ``run == d``): phase 1 is the MLE of each episode's
     gain ``k`` (``u = k e``, exact for the noiseless experts), the Gaussian fit over all of the data
@@ -166,13 +179,7 @@ def recover_rewards(demos, features, s: ToHCGLSettings, data_sets: int) -> list[
     from irl.phase1 import fit_gaussian, mle_params
     from irl.phase2 import solve_some_irl, some_irl_terms
 
-    class _Heading(torch.nn.Module):
-        n_features, in_dim = 1, 2
-
-        def forward(self, x):
-            return x[..., 0:1]
-
-    model = LinearFeatureModel(1, features=_Heading())
+    model = LinearFeatureModel(1, features=heading_error_feature())
     con = {"some_irl": "none", "some_irl_hessian": "hessian", "some_irl_curvature": "curvature"}[s.method]
     out = []
     run = demos.extra["run"]
@@ -291,7 +298,8 @@ def _figures(J: dict, widths, omega: torch.Tensor) -> dict:
 
 def run_to_hcgl(cfg, run_dir, log=print) -> dict:
     """Steps (a)-(d) of the module docstring into ``run_dir``: ``demonstrations/transitions`` (+ its
-    ``summary.json`` with gamma, for ``python -m irl.cli``), ``features.yaml``, ``rewards/run_<r>.json``
+    ``summary.json`` with gamma, for ``python -m irl.cli``), ``features.yaml`` and
+    ``policy_features.yaml`` (the reward and policy features, as YAML), ``rewards/run_<r>.json``
     and ``reward.json`` (``omega [R, K]``), the two train.py runs ``true/`` and ``recovered/``, the
     figures and ``summary.json``."""
     import time
@@ -321,6 +329,7 @@ def run_to_hcgl(cfg, run_dir, log=print) -> dict:
     log(f"(a) {demos.n_trajectories} C_L episodes of {len(s.expert_means)} experts x {R} data sets -> {folder}")
     # (b) SOME-IRL per data set, features from their YAML file (what the reward block reads)
     atomic_write_text(out / "features.yaml", features_yaml(s.widths))
+    atomic_write_text(out / "policy_features.yaml", POLICY_FEATURES_YAML)
     features = load_features(out / "features.yaml")
     rewards = recover_rewards(demos, features, s, R)
     for r in rewards:

@@ -103,3 +103,16 @@ def test_config_errors_name_the_key(bad, key):
     with pytest.raises(ConfigError) as err:
         check_irl_config({"experiment": "to_hcgl", **bad})
     assert err.value.key == key and "\n" not in str(err.value)
+
+
+def test_feature_yaml_files_build_the_features_they_name(tmp_path):
+    from hcgl_torchrl.blocks.reward import load_features
+    from irl.experiments.to_hcgl import POLICY_FEATURES_YAML
+
+    x = torch.tensor([[0.3, 5.0], [-1.2, 0.1], [2.5, 40.0]], dtype=torch.float64)      # [e, distance]
+    (tmp_path / "f.yaml").write_text(features_yaml(WIDTHS))
+    (tmp_path / "p.yaml").write_text(POLICY_FEATURES_YAML)
+    phi = load_features(tmp_path / "f.yaml")(x, None, x)                                 # on the next state
+    hand = torch.stack([torch.exp(-x[:, 0] ** 2 / (2 * w * w)) for w in WIDTHS], -1)
+    assert torch.allclose(phi, hand, atol=1e-12)
+    assert torch.equal(load_features(tmp_path / "p.yaml")(x), x[:, :1])
