@@ -362,8 +362,9 @@ def run_to_hcgl(cfg, run_dir, log=print) -> dict:
                "n_trajectories": demos.n_trajectories, "omega": omega.tolist(), "agents": agents, "settings": asdict(s)}
     if "true R_L" in J:
         gain_t, gain_r = J["true R_L"][-1] - J["true R_L"][0], J["recovered"][-1] - J["recovered"][0]
-        summary["improvement_ratio"] = round(float(gain_r.mean() / gain_t.mean()), 4)
-        summary["improvement_ratio_per_run"] = _stats(gain_r / gain_t)
+        moved = gain_t != 0                    # a ratio only where the true-reward agent improved
+        summary["improvement_ratio"] = round(float(gain_r.mean() / gain_t.mean()), 4) if bool(moved.any()) else None
+        summary["improvement_ratio_per_run"] = _stats((gain_r / gain_t)[moved]) if bool(moved.any()) else None
     summary["wall_s"] = round(time.perf_counter() - t0, 2)
     for name, png in _figures(J, s.widths, omega).items():
         atomic_write_bytes(out / name, png)
@@ -380,7 +381,9 @@ def report(summary: dict) -> str:
         f = lambda d: f"{d['mean']:.2f} +- {d['std']:.2f}"  # noqa: E731
         rl = f"{a['true_R_L_per_step']['mean']:.3f}" if a["true_R_L_per_step"] else "-"
         lines.append(f"  {k:<10} {f(a['J_initial']):>18} {f(a['J_final']):>18} {f(a['improvement']):>18} {rl:>16}")
-    if "improvement_ratio" in summary:
+    if "improvement_ratio" in summary and summary["improvement_ratio"] is None:
+        lines.append("  improvement ratio: not defined (the true-reward agent's J did not change; train longer)")
+    elif "improvement_ratio" in summary:
         p = summary["improvement_ratio_per_run"]
         lines.append(f"  improvement ratio (recovered / true): {summary['improvement_ratio']:.3f} "
                      f"(per run {p['mean']:.3f} +- {p['std']:.3f})")
