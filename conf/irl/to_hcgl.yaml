@@ -1,7 +1,7 @@
-# IRL -> HRL on the small ship field (docs/irl_to_hcgl.md, irl/experiments/to_hcgl.py): expert C_L
+# IRL -> HRL on the small ship field (docs/irl_to_hcgl.md, hcgl_torchrl/experiments/irl_to_hcgl.py): expert C_L
 # demonstrations with the known reward R_L = cos(heading error), SOME-IRL, then the HCGL agent of
 # +exp=ship_steering_small with the recovered reward on C_L's reward edge.  Types and ranges of every
-# key: irl.experiments.to_hcgl.ToHCGLSettings (unknown keys fail by name).
+# key: hcgl_torchrl.experiments.irl_to_hcgl.ToHCGLSettings (unknown keys fail by name).
 # Which experiment runner reads this group.
 experiment: to_hcgl
 # (a) The experts: each a Gaussian N(mean, std^2) over C_L's gain k in u = |k| e, k drawn per induced

@@ -1,5 +1,5 @@
 """The thesis's IRL experiments, run by ``python train.py +exp=irl_lqr`` / ``+exp=irl_nls`` / ``+exp=irl_ship``,
-and IRL -> HRL (``+exp=irl_to_hcgl``, :mod:`.to_hcgl`, which trains two HCGL agents and writes its own outputs).
+and IRL -> HRL (``+exp=irl_to_hcgl``, :mod:`hcgl_torchrl.experiments.irl_to_hcgl`, which trains two HCGL agents and writes its own outputs).
 
 :func:`run` validates the ``irl`` config group, runs the sweep and only then writes the run
 directory: ``config.yaml``, ``summary.json`` (see docs/irl.md) and the figures.  A bad config or a
@@ -19,10 +19,10 @@ from .config import check_irl_config as _check_lqr_nls
 
 def check_irl_config(c: dict) -> None:
     """Raise ``ValueError`` naming the first bad key of the ``irl`` group ``c`` (a plain dict): the ship
-    experiment's own checks (:func:`.ship.check_ship_config`), IRL -> HRL's (:mod:`.to_hcgl`) or those
+    experiment's own checks (:func:`.ship.check_ship_config`), IRL -> HRL's (:mod:`hcgl_torchrl.experiments.irl_to_hcgl`) or those
     of the LQR / NLS."""
     if isinstance(c, dict) and c.get("experiment") == "to_hcgl":  # IRL -> HRL, docs/irl_to_hcgl.md
-        from .to_hcgl import check_to_hcgl_config
+        from hcgl_torchrl.experiments.irl_to_hcgl import check_to_hcgl_config
 
         check_to_hcgl_config(c)
         return None
@@ -41,7 +41,7 @@ def run(cfg, run_dir, log=print) -> dict:
 
     c = OmegaConf.to_container(cfg.irl, resolve=True)
     if isinstance(c, dict) and c.get("experiment") == "to_hcgl":
-        from .to_hcgl import run_to_hcgl
+        from hcgl_torchrl.experiments.irl_to_hcgl import run_to_hcgl
 
         return run_to_hcgl(cfg, run_dir, log)
     ship = isinstance(c, dict) and c.get("experiment") == "ship"
@@ -82,7 +82,7 @@ def run(cfg, run_dir, log=print) -> dict:
 def report(summary: dict) -> str:
     """A plain-text table of the mean error per method and count."""
     if summary.get("experiment") == "to_hcgl":
-        from .to_hcgl import report as to_hcgl_report
+        from hcgl_torchrl.experiments.irl_to_hcgl import report as to_hcgl_report
 
         return to_hcgl_report(summary)
     lines = [f"{summary['name']}: {summary['repetitions']} repetitions per count, {summary['wall_s']:.1f} s"]

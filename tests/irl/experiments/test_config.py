@@ -12,7 +12,7 @@ from irl.experiments import check_irl_config
 from irl_helpers import compose, run_train
 
 ROOT = Path(__file__).resolve().parents[3]
-# irl_to_hcgl trains two HCGL agents, too long here: its pieces are tests/irl/experiments/test_to_hcgl.py's
+# irl_to_hcgl trains two HCGL agents, too long here: its pieces are tests/hcgl_torchrl/experiments/test_irl_to_hcgl.py's
 IRL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("irl_*.yaml") if p.stem != "irl_to_hcgl")
 TINY = {"irl_lqr": ["irl.counts=[10,20]", "irl.repetitions=2", "irl.dims=[2]"],
         "irl_nls": ["irl.counts=[20]", "irl.repetitions=2", "irl.imitator.n=[9,9]", "irl.imitator.rollouts=2"],

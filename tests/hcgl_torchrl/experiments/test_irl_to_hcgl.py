@@ -12,7 +12,7 @@ from hcgl_torchrl.config import ConfigError
 from hcgl_torchrl.io.transitions import write_transitions
 from irl import Demonstrations
 from irl.experiments import check_irl_config
-from irl.experiments.to_hcgl import (ToHCGLSettings, features_yaml, heading_features, record_demonstrations,
+from hcgl_torchrl.experiments.irl_to_hcgl import (ToHCGLSettings, features_yaml, heading_features, record_demonstrations,
                                      recover_rewards, recovered_agent)
 
 WIDTHS = [0.5, 2.0]
@@ -107,7 +107,7 @@ def test_config_errors_name_the_key(bad, key):
 
 def test_feature_yaml_files_build_the_features_they_name(tmp_path):
     from hcgl_torchrl.blocks.reward import load_features
-    from irl.experiments.to_hcgl import POLICY_FEATURES_YAML
+    from hcgl_torchrl.experiments.irl_to_hcgl import POLICY_FEATURES_YAML
 
     x = torch.tensor([[0.3, 5.0], [-1.2, 0.1], [2.5, 40.0]], dtype=torch.float64)      # [e, distance]
     (tmp_path / "f.yaml").write_text(features_yaml(WIDTHS))
