@@ -1,4 +1,5 @@
-"""The thesis's IRL experiments, run by ``python train.py +exp=irl_lqr`` / ``+exp=irl_nls`` / ``+exp=irl_ship``.
+"""The thesis's IRL experiments, run by ``python train.py +exp=irl_lqr`` / ``+exp=irl_nls`` / ``+exp=irl_ship``,
+and IRL -> HRL (``+exp=irl_to_hcgl``, :mod:`hcgl_torchrl.experiments.irl_to_hcgl`, which trains two HCGL agents and writes its own outputs).
 
 :func:`run` validates the ``irl`` config group, runs the sweep and only then writes the run
 directory: ``config.yaml``, ``summary.json`` (see docs/irl.md) and the figures.  A bad config or a
@@ -18,7 +19,13 @@ from .config import check_irl_config as _check_lqr_nls
 
 def check_irl_config(c: dict) -> None:
     """Raise ``ValueError`` naming the first bad key of the ``irl`` group ``c`` (a plain dict): the ship
-    experiment's own checks (:func:`.ship.check_ship_config`) or those of the LQR / NLS."""
+    experiment's own checks (:func:`.ship.check_ship_config`), IRL -> HRL's (:mod:`hcgl_torchrl.experiments.irl_to_hcgl`) or those
+    of the LQR / NLS."""
+    if isinstance(c, dict) and c.get("experiment") == "to_hcgl":  # IRL -> HRL, docs/irl_to_hcgl.md
+        from hcgl_torchrl.experiments.irl_to_hcgl import check_to_hcgl_config
+
+        check_to_hcgl_config(c)
+        return None
     if isinstance(c, dict) and c.get("experiment") == "ship":
         from .ship import check_ship_config
 
@@ -37,6 +44,10 @@ def run(cfg, run_dir, log=print) -> dict:
     from hcgl_torchrl.io.files import atomic_write_bytes, atomic_write_text
 
     c = OmegaConf.to_container(cfg.irl, resolve=True)
+    if isinstance(c, dict) and c.get("experiment") == "to_hcgl":
+        from hcgl_torchrl.experiments.irl_to_hcgl import run_to_hcgl
+
+        return run_to_hcgl(cfg, run_dir, log)
     ship = isinstance(c, dict) and c.get("experiment") == "ship"
     check_irl_config(c)
     seed, threads = cfg.get("seed", 0), cfg.get("threads", 1)
@@ -76,6 +87,10 @@ def run(cfg, run_dir, log=print) -> dict:
 
 def report(summary: dict) -> str:
     """A plain-text table of the mean error per method and count."""
+    if summary.get("experiment") == "to_hcgl":
+        from hcgl_torchrl.experiments.irl_to_hcgl import report as to_hcgl_report
+
+        return to_hcgl_report(summary)
     lines = [f"{summary['name']}: {summary['repetitions']} repetitions per count, {summary['wall_s']:.1f} s"]
     counts = summary["counts"]
     if summary["experiment"] == "unknown_policy":
