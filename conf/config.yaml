@@ -36,6 +36,12 @@ resume: null
 resume_epoch: null
 # Show a progress bar over epochs.
 progress: true
+# Runs sharded over jobs (docs/cluster.md): this job runs runs / count of the runs, seeded
+# seed + index * 1000000; sweep `-m shard.count=K shard.index=0,...,K-1` and join the K run
+# directories with `python -m hcgl_torchrl.runtime.merge`.  count 1: the plain run.
+shard:
+  index: 0
+  count: 1
 
 trainer:
   # Epochs after the initial evaluation (epoch 0).

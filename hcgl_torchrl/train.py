@@ -47,6 +47,7 @@ from hcgl_torchrl.runtime.contract import (_check_observation_keys, _factory, _g
                                            make_env, observation_key)
 from hcgl_torchrl.runtime.checkpoint import RUNTIME_KEYS, CheckpointError, config_diff, config_hash
 from hcgl_torchrl.runtime.outputs import RunDir
+from hcgl_torchrl.runtime.shards import job_config, shard_of
 from hcgl_torchrl.runtime.state import StateMismatchError, load_state, state_of
 from hcgl_torchrl.runtime.trainer import EpochResult, Trainer
 
@@ -72,7 +73,9 @@ def check_config(cfg: DictConfig) -> None:
 
 
 def build(cfg: DictConfig):
-    """The env and the compiled agent of ``cfg``; every contract check runs before the agent is built."""
+    """The env and the compiled agent of ``cfg``; every contract check runs before the agent is built.
+    A sharded ``cfg`` builds its job's runs and seed (:func:`~hcgl_torchrl.runtime.shards.job_config`)."""
+    cfg = job_config(cfg)
     env = make_env(cfg)
     _gamma(cfg, env)
     okey = observation_key(cfg.get("observation_key", "observation"))
@@ -212,15 +215,18 @@ def check_resume_overrides(overrides: list[str], cfg: DictConfig, run_cfg: DictC
 
 def summary(cfg, history, env_steps, wall_s, cpu_s, gamma) -> dict:
     """``summary.json``: the final epoch, the J curve, wall and CPU seconds (this process's, summed
-    over resumed segments; CPU below wall means the run shared its cores), env steps and their rate."""
+    over resumed segments; CPU below wall means the run shared its cores), env steps and their rate.
+    A shard's (``shard.count > 1``) counts its own runs and says which shard and seed it ran."""
     last = history[-1]
+    (index, count), cfg = shard_of(cfg), job_config(cfg)
+    shard = {"shard": {"index": index, "count": count, "seed": int(cfg.seed)}} if count > 1 else {}
     return {
         "name": cfg.name, "runs": int(cfg.runs), "epochs": int(last.epoch), "gamma": gamma,
         "final": {"J_mean": float(last.J.mean()), "J_std": float(last.J.std(unbiased=len(last.J) > 1)),
                   "L_mean": float(last.L.mean()), "L_std": float(last.L.std(unbiased=len(last.L) > 1))},
         "curve_J_mean": [round(float(h.J.mean()), 4) for h in history],
         "wall_s": round(wall_s, 2), "cpu_s": round(cpu_s, 2), "env_steps": int(env_steps),
-        "env_steps_per_s": round(env_steps / max(wall_s, 1e-9), 1),
+        "env_steps_per_s": round(env_steps / max(wall_s, 1e-9), 1), **shard,
     }
 
 

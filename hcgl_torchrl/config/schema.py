@@ -13,7 +13,7 @@ from ..experiments.flat import FlatLearner
 from ..experiments.prey_predator import PreyHigh
 from .fields import setting
 
-__all__ = ["RunConfig", "TrainerConfig", "LoggerConfig", "DTYPES", "BACKENDS"]
+__all__ = ["RunConfig", "TrainerConfig", "LoggerConfig", "ShardConfig", "DTYPES", "BACKENDS"]
 
 DTYPES = (None, "float32", "float64")
 BACKENDS = ("csv", "wandb")
@@ -41,6 +41,14 @@ class LoggerConfig:
 
 
 @dataclass
+class ShardConfig:
+    """``shard.*``: this job is shard ``index`` of ``count`` jobs of ``runs / count`` runs each, seeded
+    ``seed + index * 1_000_000`` (:mod:`hcgl_torchrl.runtime.shards`, docs/cluster.md)."""
+    index: int = setting(0, ge=0, help="which shard this job runs (0 .. count - 1)")
+    count: int = setting(1, ge=1, help="number of jobs the runs are split over (1: not sharded)")
+
+
+@dataclass
 class RunConfig:
     """Every top-level key of a run.  ``env`` and ``agent`` are checked against their ``_target_``
     factory's signature (:mod:`hcgl_torchrl.config.validation`); ``irl`` by ``irl.experiments``."""
@@ -59,6 +67,7 @@ class RunConfig:
     progress: bool = setting(help="show a progress bar over epochs")
     trainer: TrainerConfig = setting(help="the epoch loop")
     logger: LoggerConfig = setting(help="the TorchRL logger")
+    shard: ShardConfig | None = setting(None, help="this job's part of a run sharded over jobs")
     learner: FlatLearner | None = setting(None, help="the flat baselines' learner group")
     high: PreyHigh | None = setting(None, help="prey-predator C_H group (high=dqn|ddqn), read through agent.high")
     env: Any = setting(None, help="the env factory and its keyword arguments")

@@ -23,6 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
 
 from .fields import ConfigError, _dataclass_in, check, check_value, unknown_key
+from ..runtime.shards import check_shard
 from .schema import RunConfig
 
 __all__ = ["validate", "check_factory"]
@@ -49,6 +50,7 @@ def validate(cfg: DictConfig | Mapping) -> None:
     key of ``cfg`` that is unknown, of the wrong type or out of range; one line, naming the key."""
     c = _plain(cfg)
     check(RunConfig, c, "", partial=False)
+    check_shard(c)
     if c.get("irl") is not None:
         from irl.experiments import check_irl_config
 
