@@ -59,16 +59,20 @@ def parse_argv(argv: list[str]) -> tuple[dict, list[str]]:
 
 def job_overrides(overrides: list[str], multirun: bool) -> list[list[str]]:
     """The override list of each job: a ``-m`` sweep (``seed=0,1 agent.c=1,2``) expanded as Hydra's
-    basic sweeper does (the cartesian product, in order)."""
+    basic sweeper does (the cartesian product, in order).  An ``interval(a, b)`` (Optuna's sweeper,
+    docs/cluster.md) is checked at its two ends."""
     if not multirun:
         return [overrides]
     from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.override_parser.types import IntervalSweep
 
     parsed = OverridesParser.create().parse_overrides(overrides)
     axes = []
     for o in parsed:
         key = o.get_key_element()
-        if o.is_sweep_override():
+        if isinstance(o.value(), IntervalSweep):
+            axes.append([f"{key}={o.value().start!r}", f"{key}={o.value().end!r}"])
+        elif o.is_sweep_override():
             axes.append([f"{key}={v}" for v in o.sweep_string_iterator()])
         else:
             axes.append([o.input_line])
