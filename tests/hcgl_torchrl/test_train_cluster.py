@@ -39,3 +39,24 @@ def test_submitit_local_sharded_sweep(tmp_path):
     shifted = [(str(int(r) + 2), e, j, l) for r, e, j, l in r1]
     want = sorted(r0 + shifted, key=lambda r: (int(r[1]), int(r[0])))
     assert rows(tmp_path / "merged" / "metrics.csv") == want and merged["runs"] == 4
+
+
+@pytest.mark.parametrize("preset,target,want", [
+    ("local", "LocalLauncher", {"cpus_per_task": 1, "gpus_per_node": 0, "timeout_min": 60, "mem_gb": 4}),
+    ("slurm_cpu", "SlurmLauncher", {"partition": None, "cpus_per_task": 1, "gpus_per_node": 0, "timeout_min": 240,
+                                    "mem_gb": 8, "array_parallelism": 64}),
+    ("slurm_gpu", "SlurmLauncher", {"partition": None, "cpus_per_task": 4, "gpus_per_node": 1, "timeout_min": 240,
+                                    "mem_gb": 32, "array_parallelism": 8}),
+])
+def test_launcher_presets_compose_on_the_plugin_schema(preset, target, want):
+    """Each preset composes against the submitit plugin's typed config (a misspelt key fails here)
+    with the values docs/cluster.md lists."""
+    from hydra import compose, initialize_config_dir
+    from train_helpers import CONF
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["+exp=smoke", f"hydra/launcher={preset}"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith(f"submitit_launcher.{target}")
+    assert {k: launcher[k] for k in want} == want
