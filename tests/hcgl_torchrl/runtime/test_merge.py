@@ -117,3 +117,10 @@ def test_unfinished_runs_and_bad_out_are_refused(shards, tmp_path):
     with pytest.raises(MergeError, match="already holds files"):
         merge([a, b], tmp_path / "full")
     assert not (a / "merged").exists()
+
+
+def test_a_missing_shard_is_said(shards, tmp_path, capsys):
+    a, _ = shards
+    assert main([str(a), "--out", str(tmp_path / "m")]) == 0
+    assert json.loads((tmp_path / "m" / "merge.json").read_text())["missing_shards"] == [1]
+    assert capsys.readouterr().out.splitlines()[-1].endswith("(epoch 1); missing shards [1]")
