@@ -10,8 +10,8 @@ K-shard experiment's runs keep their run index in the experiment), ``summary.jso
 :mod:`~.outputs`.
 
 It refuses, with a one-line error naming the directory and the key, directories whose configs
-differ in anything but ``seed``, ``shard.index`` and the runtime keys (``threads``, ``progress``,
-``resume``, ``resume_epoch``), two directories whose runs overlap (the same generator seed: the same
+differ in anything but ``seed``, ``shard.index`` and the runtime keys
+(:data:`~.checkpoint.RUNTIME_KEYS`: ``threads``, ``progress``, ``device``, ``resume``...), two directories whose runs overlap (the same generator seed: the same
 runs twice), a run that has not finished (no ``summary.json``, or fewer epochs than the others), and
 an ``--out`` that is an input, lies inside one or already holds files.  The inputs are only read.
 The values are those of ``metrics.csv`` (6 significant digits); so are the summary's means.
