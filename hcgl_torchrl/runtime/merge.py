@@ -11,9 +11,10 @@ K-shard experiment's runs keep their run index in the experiment), ``summary.jso
 
 It refuses, with a one-line error naming the directory and the key, directories whose configs
 differ in anything but ``seed``, ``shard.index`` and the runtime keys
-(:data:`~.checkpoint.RUNTIME_KEYS`: ``threads``, ``progress``, ``device``, ``resume``...), two directories whose runs overlap (the same generator seed: the same
-runs twice), a run that has not finished (no ``summary.json``, or fewer epochs than the others), and
-an ``--out`` that is an input, lies inside one or already holds files.  The inputs are only read.
+(:data:`~.checkpoint.RUNTIME_KEYS`: ``threads``, ``progress``, ``device``, ``resume``...), two
+directories whose runs overlap (the same generator seed: the same runs twice), a run that has not
+finished (no ``summary.json``, or fewer epochs than the others), and an ``--out`` that is an
+input, lies inside one or already holds files.  The inputs are only read.
 The values are those of ``metrics.csv`` (6 significant digits); so are the summary's means.
 """
 from __future__ import annotations
@@ -164,7 +165,8 @@ def merge(dirs, out) -> dict:
     first = sources[0]
     gammas = {s.summary.get("gamma") for s in sources}
     if len(gammas) > 1:
-        raise MergeError(f"the summaries' gamma differ ({sorted(gammas, key=str)}): they are not runs of one experiment")
+        raise MergeError(f"the summaries' gamma differ ({sorted(gammas, key=str)}): they are not runs of one "
+                         f"experiment")
     cfg = OmegaConf.create({"name": first.config["name"], "runs": sum(s.runs for s in sources)})
     s = summary(cfg, history, sum(int(x.summary["env_steps"]) for x in sources),
                 max(float(x.summary["wall_s"]) for x in sources), sum(float(x.summary["cpu_s"]) for x in sources),

@@ -57,8 +57,9 @@ def test_merged_files_hold_every_run_once(shards, tmp_path, capsys):
     s = json.loads((m / "summary.json").read_text())
     final_j, final_l = [-1.5, -2.5, -3, -7], [20, 30, 40, 45]
     assert s["runs"] == 4 and s["epochs"] == 1 and s["gamma"] == 0.99
-    assert s["final"]["J_mean"] == pytest.approx(-3.5) and s["final"]["J_std"] == pytest.approx(statistics.stdev(final_j))
-    assert s["final"]["L_mean"] == pytest.approx(33.75) and s["final"]["L_std"] == pytest.approx(statistics.stdev(final_l))
+    f = s["final"]
+    assert f["J_mean"] == pytest.approx(-3.5) and f["J_std"] == pytest.approx(statistics.stdev(final_j))
+    assert f["L_mean"] == pytest.approx(33.75) and f["L_std"] == pytest.approx(statistics.stdev(final_l))
     assert s["curve_J_mean"] == [-11.5, -3.5]
     assert (s["env_steps"], s["wall_s"], s["cpu_s"]) == (2000, 10.0, 19.0)   # summed steps, max wall, summed CPU
     assert s["merged_from"] == [str(a), str(b)]
@@ -105,7 +106,7 @@ def test_overlapping_runs_are_refused(shards, tmp_path, capsys):
 def test_unfinished_runs_and_bad_out_are_refused(shards, tmp_path):
     a, b = shards
     short = make_run(tmp_path / "short", ["0,0,-1,1,", "1,0,-1,1,"], shard__index=1)
-    with pytest.raises(MergeError, match=rf"{short}'s metrics.csv ends at epoch 0, another's at 1: finish it with resume="):
+    with pytest.raises(MergeError, match=rf"{short}'s metrics.csv ends at epoch 0, another's at 1: finish it with"):
         merge([a, short], tmp_path / "m")
     nosum = make_run(tmp_path / "nosum", ["0,0,-1,1,", "1,0,-1,1,"], shard__index=1, summary=False)
     with pytest.raises(MergeError, match=rf"{nosum} has no summary.json \(the run has not finished"):
