@@ -16,6 +16,12 @@ structured large-margin classifier both CSI and SCIRL train.
   Pegasos step ``1 / (lam k)`` and projection onto the ball ``||theta|| <= 1 / sqrt(lam)`` that holds
   the minimiser (Shalev-Shwartz et al. 2007); the iterate of lowest objective is returned.  Klein et
   al. minimise the same criterion by subgradient descent (their step rule is not given).
+* :class:`StepMatrix`: an ``[M, K]`` matrix used only through ``X @ v`` and ``X' c``, the two products
+  every Pegasos step of CSI and SCIRL makes.  Each is a memory-bound pass over ``M K`` numbers (90k steps
+  x 400 features at N = 300 ship trajectories); tile features leave SCIRL's feature expectations mostly
+  zeros (about 3 % nonzero on the ship), so a mostly-zero matrix is kept as its nonzeros and each
+  product costs ``O(nnz)``.  A dense one keeps a contiguous copy of ``X'`` (the transposed product on the
+  ``[M, K]`` layout is several times slower).  Same sums in another order: equal to round-off.
 """
 from __future__ import annotations
 
@@ -25,7 +31,7 @@ import torch
 
 from ..errors import DemonstrationError
 
-__all__ = ["ActionBins", "StepData", "step_data", "large_margin"]
+__all__ = ["ActionBins", "StepData", "step_data", "StepMatrix", "large_margin"]
 
 
 @dataclass(frozen=True)
@@ -105,6 +111,41 @@ def step_data(demos, bins: ActionBins, terminated: torch.Tensor | None = None) -
                     traj, t, (last & terminated.unsqueeze(1))[m], N)
 
 
+class StepMatrix:
+    """``X [M, K]`` (float64) for the products ``matvec(v) = X @ v`` and ``rmatvec(c) = X' c`` (``v [K]`` or
+    ``[K, A]``, ``c [M]`` or ``[M, A]``); stored by its nonzeros when at most ``sparse_below`` of the
+    entries are nonzero (module docstring)."""
+
+    def __init__(self, X: torch.Tensor, sparse_below: float = 0.25):
+        if X.ndim != 2:
+            raise ValueError(f"StepMatrix: X must be [M, K], got shape {list(X.shape)}")
+        X = X.to(torch.float64)
+        self.shape = tuple(X.shape)
+        nz = X != 0
+        self.sparse = int(nz.sum()) <= float(sparse_below) * X.numel()
+        if self.sparse:
+            self.rows, self.cols = nz.nonzero(as_tuple=True)
+            self.vals = X[self.rows, self.cols]
+        else:
+            self.X, self.Xt = X, X.T.contiguous()
+
+    def _scatter(self, n, idx, vals, other, v):
+        w = vals if v.ndim == 1 else vals.unsqueeze(1)
+        return torch.zeros((n,) + tuple(v.shape[1:]), dtype=torch.float64).index_add_(0, idx, w * v[other])
+
+    def matvec(self, v: torch.Tensor) -> torch.Tensor:
+        """``X @ v``."""
+        if not self.sparse:
+            return self.X @ v
+        return self._scatter(self.shape[0], self.rows, self.vals, self.cols, v)
+
+    def rmatvec(self, c: torch.Tensor) -> torch.Tensor:
+        """``X' c``."""
+        if not self.sparse:
+            return self.Xt @ c
+        return self._scatter(self.shape[1], self.cols, self.vals, self.rows, c)
+
+
 def large_margin(scores, psi_diff, labels: torch.Tensor, dim, lam: float = 1e-3, iterations: int = 300,
                  theta0=None):
     """Minimise the structured large-margin criterion (module docstring) by Pegasos subgradient steps.
@@ -126,13 +167,15 @@ def large_margin(scores, psi_diff, labels: torch.Tensor, dim, lam: float = 1e-3,
     lab = labels.long().unsqueeze(1)
     radius = 1.0 / lam ** 0.5
     best, best_j, hist = theta.clone(), float("inf"), []
+    margin = None
     for k in range(int(iterations) + 1):
         q = scores(theta)                                                         # [M, A]
         M = q.shape[0]
         if lab.shape[0] != M:
             raise ValueError(f"large_margin: {lab.shape[0]} labels for {M} scored samples")
-        margin = torch.ones_like(q)
-        margin.scatter_(1, lab, 0.0)
+        if margin is None:                                   # l(i, a): built once, the same every step
+            margin = torch.ones_like(q)
+            margin.scatter_(1, lab, 0.0)
         aug = q + margin
         a_star = aug.argmax(1)
         j = float((aug.gather(1, a_star.unsqueeze(1)) - q.gather(1, lab)).mean()

@@ -15,9 +15,14 @@ thesis §2.4 and §5.6.3), for finite (binned) actions.
    ``a``; for state-only features they share the expert sample's regressors.
 
 The normal equations are accumulated bin by bin (``A += Phi_a' Phi_a``), so the ``M (A - 1)``
-heuristic samples are never materialised; the classifier's scores are ``f(s) [M, F] @ w [F, A]``,
+heuristic samples are never materialised.  For state-only reward features (:class:`irl.StateFeatures`,
+the thesis' tiles) a heuristic sample has its expert sample's regressors and every expert step is one
+for each of the ``A - 1`` other bins, so the heuristic block is ``(A - 1) Phi' Phi`` and its right-hand
+side ``(A - 1) r_min Phi' 1``: computed once, not ``A - 1`` times over the ``[M, K]`` features (at 90k
+steps and 400 tiles the bin loop costs ~130 GFlop). the classifier's scores are ``f(s) [M, F] @ w [F, A]``,
 never the ``[M A, F A]`` state-action design matrix of the paper (and of ReLe's ``CSI.h``).  Memory
-is ``O(M (F + K + A))`` for ``M`` expert steps.
+is ``O(M (F + K + A))`` for ``M`` expert steps.  The classifier's two products per step go through
+:class:`~.common.StepMatrix`.
 """
 from __future__ import annotations
 
@@ -25,7 +30,8 @@ from dataclasses import dataclass, field
 
 import torch
 
-from .common import ActionBins, StepData, large_margin
+from ..features import StateFeatures
+from .common import ActionBins, StepData, StepMatrix, large_margin
 
 __all__ = ["CSIResult", "csi", "csi_reward_targets", "ridge_regression"]
 
@@ -82,8 +88,10 @@ def csi(data: StepData, class_features, reward_features, bins: ActionBins, gamma
     onehot = lambda a: torch.nn.functional.one_hot(a, A_n).to(torch.float64)  # noqa: E731
     y1 = onehot(data.label)
 
-    w, obj, _ = large_margin(lambda w: F_s @ w, lambda a_star: F_s.T @ (onehot(a_star) - y1), data.label,
+    X = StepMatrix(F_s)
+    w, obj, _ = large_margin(X.matvec, lambda a_star: X.rmatvec(onehot(a_star) - y1), data.label,
                              (F, A_n), lam, iterations)
+    del X
     q, q_next = F_s @ w, F_n @ w
     acc = float((q.argmax(1) == data.label).double().mean())
     r_hat = csi_reward_targets(q, q_next, data.label, data.terminal, gamma)
@@ -93,7 +101,10 @@ def csi(data: StepData, class_features, reward_features, bins: ActionBins, gamma
     centers = bins.centers
     phi_e = reward_features(data.x, data.u, data.x_next).to(torch.float64)       # [M, K]
     AtA, Atb = phi_e.T @ phi_e, phi_e.T @ r_hat
-    if heuristic:
+    if heuristic and isinstance(reward_features, StateFeatures):   # u is not read: one block (docstring)
+        AtA += (A_n - 1) * AtA
+        Atb += (A_n - 1) * r_min * phi_e.sum(0)
+    elif heuristic:
         for j in range(A_n):                                   # the other actions, one bin at a time
             other = data.label != j
             if not bool(other.any()):

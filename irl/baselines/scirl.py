@@ -20,6 +20,8 @@ With this heuristic the score of every non-expert action is ``gamma`` times the 
 criterion reduces to ``1/M sum_i max(0, 1 - (1 - gamma) theta' mu_i) + lam/2 ||theta||^2``: the
 expert's actions no longer enter, only its discounted state visitation.  This is the heuristic the
 thesis blames for SCIRL's failure on the ship (§5.6.3).  Memory is ``O(M K)``: ``mu`` at every step.
+The classifier reads ``mu`` through :class:`~.common.StepMatrix`: with tile features a trajectory's
+remaining discounted visits touch few tiles, so ``mu`` is mostly zeros and is kept as its nonzeros.
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from .common import ActionBins, StepData, large_margin
+from .common import ActionBins, StepData, StepMatrix, large_margin
 
 __all__ = ["SCIRLResult", "scirl", "mc_feature_expectations"]
 
@@ -82,16 +84,18 @@ def scirl(data: StepData, reward_features, bins: ActionBins, gamma: float, lam: 
     mu = mc_feature_expectations(phi, data, gamma)
     del phi
     K = mu.shape[1]
+    X = StepMatrix(mu)
+    del mu
     lab = data.label.long()
     coef = torch.full((data.n_steps, A_n), float(gamma), dtype=torch.float64)
     coef.scatter_(1, lab.unsqueeze(1), 1.0)                                       # mu(s_i, a) = coef_ia mu_i
 
     def scores(theta):
-        return (mu @ theta).unsqueeze(1) * coef
+        return X.matvec(theta).unsqueeze(1) * coef
 
     def psi_diff(a_star):
         c = coef.gather(1, a_star.unsqueeze(1))[:, 0] - 1.0                       # gamma - 1 or 0
-        return mu.T @ c
+        return X.rmatvec(c)
 
     theta, obj, _ = large_margin(scores, psi_diff, lab, (K,), lam, iterations)
     q = scores(theta)
