@@ -21,8 +21,8 @@ for each of the ``A - 1`` other bins, so the heuristic block is ``(A - 1) Phi' P
 side ``(A - 1) r_min Phi' 1``: computed once, not ``A - 1`` times over the ``[M, K]`` features (at 90k
 steps and 400 tiles the bin loop costs ~130 GFlop). the classifier's scores are ``f(s) [M, F] @ w [F, A]``,
 never the ``[M A, F A]`` state-action design matrix of the paper (and of ReLe's ``CSI.h``).  Memory
-is ``O(M (F + K + A))`` for ``M`` expert steps.  The classifier's two products per step go through
-:class:`~.common.StepMatrix`.
+is ``O(M (F + K + A))`` for ``M`` expert steps.  The classifier's scores go through
+:class:`~.common.StepMatrix`, its subgradient through running per-action feature sums (``_LabelSums``).
 """
 from __future__ import annotations
 
@@ -63,6 +63,27 @@ def ridge_regression(A: torch.Tensor, b: torch.Tensor, ridge: float) -> torch.Te
     return torch.linalg.solve(A + float(ridge) * torch.eye(K, dtype=A.dtype), b)
 
 
+class _LabelSums:
+    """``F_s' onehot(a) [F, A]`` (the per-action sums of the classifier's features) for the successive
+    loss-augmented labelings ``a [M]`` of the Pegasos steps.  After the first step it is updated by the
+    rows whose label changed (about a fifth of the 90k ship steps per step at N = 300), not recomputed
+    over all ``M`` rows: the subgradient ``F_s' (onehot(a) - onehot(a_E))`` costs ``O(changed F)``.
+    A running sum, so equal to the direct product to round-off."""
+
+    def __init__(self, X: StepMatrix, F_s: torch.Tensor, onehot):
+        self.X, self.F_s, self.onehot, self.a, self.S = X, F_s, onehot, None, None
+
+    def __call__(self, a: torch.Tensor) -> torch.Tensor:
+        if self.a is None:
+            self.S = self.X.rmatvec(self.onehot(a)).T.contiguous()               # [A, F]
+        else:
+            ch = (a != self.a).nonzero()[:, 0]
+            rows = self.F_s[ch]
+            self.S.index_add_(0, a[ch], rows).index_add_(0, self.a[ch], rows, alpha=-1.0)
+        self.a = a
+        return self.S.T
+
+
 def csi(data: StepData, class_features, reward_features, bins: ActionBins, gamma: float, lam: float = 1e-3,
         iterations: int = 300, ridge: float = 1e-5, heuristic: bool = True) -> CSIResult:
     """CSI on the expert steps ``data`` (see the module docstring).
@@ -89,9 +110,9 @@ def csi(data: StepData, class_features, reward_features, bins: ActionBins, gamma
     y1 = onehot(data.label)
 
     X = StepMatrix(F_s)
-    w, obj, _ = large_margin(X.matvec, lambda a_star: X.rmatvec(onehot(a_star) - y1), data.label,
-                             (F, A_n), lam, iterations)
-    del X
+    sums, S_y = _LabelSums(X, F_s, onehot), X.rmatvec(y1)
+    w, obj, _ = large_margin(X.matvec, lambda a_star: sums(a_star) - S_y, data.label, (F, A_n), lam, iterations)
+    del X, sums
     q, q_next = F_s @ w, F_n @ w
     acc = float((q.argmax(1) == data.label).double().mean())
     r_hat = csi_reward_targets(q, q_next, data.label, data.terminal, gamma)
