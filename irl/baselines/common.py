@@ -21,7 +21,7 @@ structured large-margin classifier both CSI and SCIRL train.
   x 400 features at N = 300 ship trajectories); tile features leave SCIRL's feature expectations mostly
   zeros (about 3 % nonzero on the ship), so a mostly-zero matrix is kept as its nonzeros and each
   product costs ``O(nnz)``.  A dense one keeps a contiguous copy of ``X'`` (the transposed product on the
-  ``[M, K]`` layout is several times slower).  Same sums in another order: equal to round-off.
+  ``[M, K]`` layout was 2-5x slower).  Same sums in another order: equal to round-off.
 """
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ heuristic samples are never materialised.  For state-only reward features (:clas
 the thesis' tiles) a heuristic sample has its expert sample's regressors and every expert step is one
 for each of the ``A - 1`` other bins, so the heuristic block is ``(A - 1) Phi' Phi`` and its right-hand
 side ``(A - 1) r_min Phi' 1``: computed once, not ``A - 1`` times over the ``[M, K]`` features (at 90k
-steps and 400 tiles the bin loop costs ~130 GFlop). the classifier's scores are ``f(s) [M, F] @ w [F, A]``,
+steps and 400 tiles the bin loop costs ~130 GFlop).  The classifier's scores are ``f(s) [M, F] @ w [F, A]``,
 never the ``[M A, F A]`` state-action design matrix of the paper (and of ReLe's ``CSI.h``).  Memory
 is ``O(M (F + K + A))`` for ``M`` expert steps.  The classifier's scores go through
 :class:`~.common.StepMatrix`, its subgradient through running per-action feature sums (``_LabelSums``).

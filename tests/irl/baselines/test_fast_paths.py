@@ -59,8 +59,9 @@ def test_step_matrix_sparse_and_dense_products():
         X = X * (torch.rand(300, 40, generator=g) < density)
         S = StepMatrix(X)
         assert S.sparse is sparse
-        for v, c in ((torch.randn(40, dtype=torch.float64, generator=g), torch.randn(300, dtype=torch.float64, generator=g)),
-                     (torch.randn(40, 3, dtype=torch.float64, generator=g), torch.randn(300, 3, dtype=torch.float64, generator=g))):
+        for tail in ((), (3,)):                              # vectors and [., A] blocks
+            v = torch.randn((40,) + tail, dtype=torch.float64, generator=g)
+            c = torch.randn((300,) + tail, dtype=torch.float64, generator=g)
             assert rel(S.matvec(v), X @ v) < 1e-12
             assert rel(S.rmatvec(c), X.T @ c) < 1e-12
 
