@@ -29,7 +29,7 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 
-from .checkpoint import RUNTIME_KEYS, config_diff
+from .checkpoint import config_diff
 from .outputs import RunDir
 from .shards import job_seed, shard_of
 from .trainer import EpochResult

@@ -112,7 +112,7 @@ def csi(data: StepData, class_features, reward_features, bins: ActionBins, gamma
     X = StepMatrix(F_s)
     sums, S_y = _LabelSums(X, F_s, onehot), X.rmatvec(y1)
     w, obj, _ = large_margin(X.matvec, lambda a_star: sums(a_star) - S_y, data.label, (F, A_n), lam, iterations)
-    del X, sums
+    del X
     q, q_next = F_s @ w, F_n @ w
     acc = float((q.argmax(1) == data.label).double().mean())
     r_hat = csi_reward_targets(q, q_next, data.label, data.terminal, gamma)
