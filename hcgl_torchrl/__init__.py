@@ -4,7 +4,7 @@ The names below are imported on first use (PEP 562): ``from hcgl_torchrl import 
 as usual, while a tool that needs only a light submodule (``hcgl_torchrl.io``: reading a saved
 ``transitions/`` folder) does not pay for TorchRL's import.
 """
-import importlib
+from ._lazy import lazy_exports
 
 _EXPORTS = {"Block": "blocks", "ConstantBlock": "blocks", "ControlBlock": "blocks", "DelayBlock": "blocks",
             "FunctionBlock": "blocks", "HoldBlock": "blocks", "Learner": "blocks", "RewardAccumulator": "blocks",
@@ -16,13 +16,4 @@ __all__ = ["ControlGraph", "CompiledGraph", "STATE", "ACTION", "REWARD", "EnvKey
            "SelectorBlock", "Learner"]
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'hcgl_torchrl' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

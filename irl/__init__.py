@@ -9,7 +9,7 @@ pipeline on a user's replay buffer (``python -m irl.cli --data <folder> ...``). 
 The names below are imported on first use (PEP 562), so ``python -m irl.cli --help`` starts without
 loading torch.
 """
-import importlib
+from hcgl_torchrl._lazy import lazy_exports
 
 _EXPORTS = {"Demonstrations": "data", "DemoKeys": "data", "DemonstrationError": "errors",
             "IRLSolverError": "errors", "StateFeatures": "features", "feature_returns": "features",
@@ -19,13 +19,4 @@ _EXPORTS = {"Demonstrations": "data", "DemoKeys": "data", "DemonstrationError": 
 __all__ = list(_EXPORTS)
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'irl' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -5,7 +5,7 @@ sidecar (:mod:`.transitions`) and one control block's induced episodes read back
 
 The names below are imported on first use (PEP 562), so that reading a folder with
 :func:`.transitions.read_transitions` needs torch alone (no tensordict, no TorchRL)."""
-import importlib
+from .._lazy import lazy_exports
 
 _EXPORTS = {"BlockEpisodes": "blocks", "BlockSelectionError": "blocks", "add_next_inputs": "blocks",
             "block_episodes": "blocks", "saved_blocks": "blocks",
@@ -17,13 +17,4 @@ _EXPORTS = {"BlockEpisodes": "blocks", "BlockSelectionError": "blocks", "add_nex
 __all__ = list(_EXPORTS)
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'hcgl_torchrl.io' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
