@@ -252,11 +252,21 @@ def _stats(x: torch.Tensor) -> dict:
     return {"mean": round(float(x.mean()), 4), "std": round(float(x.std(unbiased=x.numel() > 1)), 4)}
 
 
+def _png(fig) -> bytes:
+    """The figure as PNG bytes (written atomically by the caller), then closed."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def _figures(J: dict, widths, omega: torch.Tensor) -> dict:
     """``irl_to_hcgl_J.png`` (J per epoch, mean +- std over runs, both agents) and
     ``irl_to_hcgl_reward.png`` (the recovered rewards of the runs against the true R_L)."""
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -274,10 +284,7 @@ def _figures(J: dict, widths, omega: torch.Tensor) -> dict:
     ax.set_title(f"ship small, HCGL: true R_L vs recovered reward ({j.shape[1]} runs)")
     ax.legend()
     ax.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    out["irl_to_hcgl_J.png"] = buf.getvalue()
+    out["irl_to_hcgl_J.png"] = _png(fig)
     e = torch.linspace(-math.pi, math.pi, 201, dtype=torch.float64)
     phi = heading_features(widths).features(torch.stack([e, torch.zeros_like(e)], -1))      # [201, K]
     r = phi @ omega.T                                                                       # [201, R]
@@ -289,10 +296,7 @@ def _figures(J: dict, widths, omega: torch.Tensor) -> dict:
     ax.set_ylabel("reward")
     ax.legend()
     ax.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    out["irl_to_hcgl_reward.png"] = buf.getvalue()
+    out["irl_to_hcgl_reward.png"] = _png(fig)
     return out
 
 

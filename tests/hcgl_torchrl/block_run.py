@@ -6,6 +6,8 @@ Imported as ``from block_run import ...`` (tests/hcgl_torchrl/conftest.py puts t
 import torch
 from tensordict import TensorDict
 
+from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph, FunctionBlock, RewardAccumulator
+
 
 def x_of(e, t):
     return [100.0 * e + t, 0.5]
@@ -50,3 +52,17 @@ EXPECTED = [
     (1, [0, 2], [x_of(1, 2), x_of(1, 3)], "local"),             # gated: next state at the next decision
     (1, [5], [terminal_x_of(1, 5)], "truncated"),
 ]
+
+
+def two_level_graph():
+    """C_L (horizon 2, action 1) on [x, C_H's output], rewarded by 2 x; C_H decides on C_L's alarm and is
+    rewarded by a 0.5-discounted accumulator (tests/hcgl_torchrl/test_induced.py, io/test_blocks.py)."""
+    g = ControlGraph()
+    g.add("C_H", ControlBlock(lambda x: 10 * x, learner=None))
+    g.add("C_L", ControlBlock(lambda s: torch.ones_like(s[..., :1]), horizon=2))
+    g.add("acc", RewardAccumulator("discounted", 0.5))
+    g.add("R_L", FunctionBlock(lambda x: 2 * x))
+    g.data(STATE, "C_H").data(STATE, "C_L").data("C_H", "C_L").data("C_L", ACTION)
+    g.alarm("C_L", "C_H").data(REWARD, "acc").alarm("C_L", "acc").reward("acc", "C_H")
+    g.data(STATE, "R_L").reward("R_L", "C_L")
+    return g

@@ -4,20 +4,7 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.envs.utils import step_mdp
 
-from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph, FunctionBlock, RewardAccumulator
-
-
-def graph():
-    """C_L (horizon 2, action 1) rewarded by 2 x; C_H on C_L's alarm, rewarded by a 0.5-discounted accumulator."""
-    g = ControlGraph()
-    g.add("C_H", ControlBlock(lambda x: 10 * x, learner=None))
-    g.add("C_L", ControlBlock(lambda s: torch.ones_like(s[..., :1]), horizon=2))
-    g.add("acc", RewardAccumulator("discounted", 0.5))
-    g.add("R_L", FunctionBlock(lambda x: 2 * x))
-    g.data(STATE, "C_H").data(STATE, "C_L").data("C_H", "C_L").data("C_L", ACTION)
-    g.alarm("C_L", "C_H").data(REWARD, "acc").alarm("C_L", "acc").reward("acc", "C_H")
-    g.data(STATE, "R_L").reward("R_L", "C_L")
-    return g
+from block_run import two_level_graph as graph
 
 
 # x_t = t within each env episode (horizon 7: the step at t = 6 is truncated, x restarts at 0 at t = 7)

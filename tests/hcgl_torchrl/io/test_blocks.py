@@ -5,7 +5,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from block_run import EXPECTED, block_run, x_of
+from block_run import EXPECTED, block_run, two_level_graph, x_of
 from hcgl_torchrl.io.blocks import BlockSelectionError, add_next_inputs, block_episodes, saved_blocks
 
 
@@ -79,21 +79,6 @@ def test_add_next_inputs_follows_the_next_step_and_the_terminal_cycle():
     assert out.batch_size == torch.Size([1, 1, 2 * T])
 
 
-def _two_level_graph():
-    """C_L (horizon 2) on [x, C_H's output], rewarded by 2 x; C_H decides on C_L's alarm."""
-    from hcgl_torchrl import ACTION, REWARD, STATE, ControlBlock, ControlGraph, FunctionBlock, RewardAccumulator
-
-    g = ControlGraph()
-    g.add("C_H", ControlBlock(lambda x: 10 * x, learner=None))
-    g.add("C_L", ControlBlock(lambda s: torch.ones_like(s[..., :1]), horizon=2))
-    g.add("acc", RewardAccumulator("discounted", 0.5))
-    g.add("R_L", FunctionBlock(lambda x: 2 * x))
-    g.data(STATE, "C_H").data(STATE, "C_L").data("C_H", "C_L").data("C_L", ACTION)
-    g.alarm("C_L", "C_H").data(REWARD, "acc").alarm("C_L", "acc").reward("acc", "C_H")
-    g.data(STATE, "R_L").reward("R_L", "C_L")
-    return g
-
-
 def test_a_real_graphs_rollout_gives_the_learners_induced_episodes(tiny_env):
     """x' = x + 1 from x0 = 0 and 10, env horizon 7: C_L's episodes are its decisions t = (0, 1), (3, 4)
     (alarm at t 2 and 5) and (6,) (truncated; next state from the terminal cycle), with next states
@@ -101,7 +86,7 @@ def test_a_real_graphs_rollout_gives_the_learners_induced_episodes(tiny_env):
     from torchrl.envs.utils import step_mdp
 
     env = tiny_env([0.0, 10.0], horizon=7)
-    pol = _two_level_graph().compile(env=env)
+    pol = two_level_graph().compile(env=env)
     tenv = pol.wrap_env(env)
     a = tenv.rollout(9, pol, break_when_any_done=False)             # two batches: an episode straddles them
     b = tenv.rollout(7, pol, break_when_any_done=False, auto_reset=False, tensordict=step_mdp(a[..., -1]))
