@@ -1,6 +1,6 @@
 """Solvers of phase 2 on the simplex ``{omega >= 0, sum omega = 1}`` (thesis §5.4.2).
 
-* :func:`simplex_qp`: ``min ||M omega||^2`` (GIRL, plain SOME-IRL; convex QP, ``cvxpy`` + Clarabel);
+* :func:`simplex_qp`: ``min ||M omega||^2`` (GIRL, plain SOME-IRL; convex QP, Clarabel called directly);
 * :func:`hessian_sdp`: the same with ``lambda_max(sum_k omega_k H_k) <= -eps`` (eq. 5.6 with the soft
   threshold; an SDP, ``cvxpy`` + Clarabel, SCS as fall-back);
 * the curvature heuristic (eq. 5.7) is :func:`irl.phase2.curvature.curvature_slsqp`, the Hessian
@@ -9,8 +9,12 @@
 * :func:`em_slsqp`: EM-IRL's ``min (mu_hat(omega) - mu)' Sigma^-1 (mu_hat(omega) - mu)`` (eq. 5.10,
   non-convex: SLSQP from the simplex centre, as *(orig)*).
 
-``cvxpy`` problems are built once per shape with parameters (DPP) and re-solved, so a sweep pays
-the compilation once.  ``M`` is divided by its Frobenius norm inside the QP (same minimiser, better
+The QP goes to Clarabel in the form ``cvxpy`` would give it (variables ``[omega, t]``, ``min t't`` s.t.
+``t = M omega``; on the LQR and NLS experiments' data sets the two agree to 1e-11, on the ship
+sweep's exactly), without importing
+``cvxpy``, whose import (``scipy.stats`` included) would be most of a short ``irl.cli`` run.  The SDPs
+use ``cvxpy`` problems built once per shape with parameters (DPP) and re-solved, so a sweep pays the
+compilation once.  ``M`` is divided by its Frobenius norm inside the QP (same minimiser, better
 conditioning); ``H`` and the thresholds keep their units.  Every solve checks the solver status: an
 infeasible constraint or a failed solve raises :class:`~irl.errors.IRLSolverError` naming the
 constraint and what to relax.
@@ -112,14 +116,31 @@ def simplex_qp(M) -> np.ndarray:
     P, K = M.shape
     if K == 1:
         return np.ones(1)
-    prob, w, par = _problem("qp", P, K)
-    par["A"].value = _normalised(M)
-    status = _solve(prob)
-    if status not in _OK:
-        raise IRLSolverError(f"the simplex QP min ||G omega||^2 failed (status {status!r}); the gradient matrix "
+    if not np.isfinite(M).all():
+        raise IRLSolverError("the simplex QP min ||G omega||^2 got a gradient matrix with NaN or infinite entries; "
+                             "check the demonstrations (non-finite rewards or log-likelihood gradients) and the "
+                             "reward features", "simplex")
+    import clarabel
+    from scipy import sparse
+
+    Mn = _normalised(M)
+    # x = [omega (K), t (P)]: min t't  s.t.  t - Mn omega = 0, sum omega = 1 (zero cone), omega >= 0
+    Q = sparse.block_diag([sparse.csc_matrix((K, K)), 2.0 * sparse.eye(P)], format="csc")
+    A = sparse.vstack([sparse.hstack([-Mn, sparse.eye(P)]),
+                       sparse.hstack([np.ones((1, K)), sparse.csc_matrix((1, P))]),
+                       sparse.hstack([-sparse.eye(K), sparse.csc_matrix((K, P))])], format="csc")
+    b = np.r_[np.zeros(P), 1.0, np.zeros(K)]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    sol = clarabel.DefaultSolver(Q, np.zeros(K + P), A, b, [clarabel.ZeroConeT(P + 1), clarabel.NonnegativeConeT(K)],
+                                 settings).solve()
+    status = str(sol.status)
+    x = np.asarray(sol.x)
+    if status not in ("Solved", "AlmostSolved") or not np.isfinite(x).all():
+        raise IRLSolverError(f"the simplex QP min ||G omega||^2 failed (Clarabel status {status}); the gradient matrix "
                              f"may hold NaN or be badly scaled: check the demonstrations and the reward features",
                              "simplex")
-    return project_simplex(w.value)
+    return project_simplex(x[:K])
 
 
 def min_lambda_max(H) -> tuple[float, np.ndarray]:

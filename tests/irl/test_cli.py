@@ -314,17 +314,18 @@ def test_known_parameter_files_are_checked(generated, tmp_path, capsys):
 
 def test_importing_the_cli_and_recovering_lqr_weights_never_import_torchrl(lqr_buffer, tmp_path):
     """Cold start: `import irl.cli` (what --help needs) loads neither torch nor TorchRL, tensordict, cvxpy,
-    matplotlib or Hydra; a whole recovery from a transitions/ folder loads torch, Hydra (the features
-    YAML) and cvxpy (the QP) but still neither TorchRL nor tensordict nor matplotlib (fresh process)."""
+    scipy.stats, matplotlib or Hydra; a whole recovery from a transitions/ folder loads torch and Hydra
+    (the features YAML) but still neither TorchRL nor tensordict nor matplotlib, nor cvxpy (the QP goes to
+    Clarabel directly) with its scipy.stats (fresh process)."""
     import subprocess
     import sys
 
-    heavy = ("torch", "torchrl", "tensordict", "cvxpy", "matplotlib", "hydra")
+    heavy = ("torch", "torchrl", "tensordict", "cvxpy", "scipy.stats", "matplotlib", "hydra")
     code = ("import sys; import irl.cli as c; before = [m for m in %r if m in sys.modules]; "
             "rc = c.main(%r); print(before, rc, [m for m in %r if m in sys.modules])"
             % (heavy, _args(lqr_buffer, tmp_path / "o"), heavy))
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     line = res.stdout.strip().splitlines()[-1]
-    assert line == "[] 0 ['torch', 'cvxpy', 'hydra']", line
+    assert line == "[] 0 ['torch', 'hydra']", line
     assert "INFO" not in res.stdout + res.stderr
