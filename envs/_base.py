@@ -79,6 +79,10 @@ class BatchedEnv(EnvBase):
     horizon: int
     gamma: float
     default_dtype: torch.dtype = torch.float32
+    #: ``_step`` writes the reward and every done flag in their spec shapes and ``_reset`` fills every
+    #: row from ``"_reset"`` alone, so the control graph's env (``hcgl_torchrl.graph.env.GraphEnv``)
+    #: may step it on its lean path
+    lean_step: bool = True
 
     def __init__(self, batch_size: Sequence[int] | int = (1,), *, dtype: torch.dtype | None = None,
                  device: str | torch.device = "cpu", seed: int | None = None, check_finite: bool = True):

@@ -157,10 +157,13 @@ class CompiledGraph(TensorDictSequential):
             return GraphEnvTransform(self.carried_specs(), self.dtype)
         return make_graph_transforms(self.make_primer())
 
-    def wrap_env(self, env, fused: bool = True) -> TransformedEnv:
-        """``TransformedEnv(as_runs_env(env, self.runs), self.make_transforms(fused))``: the env mapped
-        onto ``[R, E]`` by the rule of :mod:`~hcgl_torchrl.graph.runs` (an ``[R, E]`` env unchanged),
-        with the graph's transforms (by default the fused :class:`GraphEnvTransform`)."""
+    def wrap_env(self, env, fused: bool = True, lean: bool = True) -> TransformedEnv:
+        """``GraphEnv(as_runs_env(env, self.runs), self.make_transforms(fused), lean=lean)``: the env
+        mapped onto ``[R, E]`` by the rule of :mod:`~hcgl_torchrl.graph.runs` (an ``[R, E]`` env
+        unchanged), with the graph's transforms (by default the fused :class:`GraphEnvTransform`).
+        :class:`~hcgl_torchrl.graph.env.GraphEnv` is a ``TransformedEnv`` whose
+        ``step_and_maybe_reset`` takes a lean path with the same results (``lean=False``: TorchRL's)."""
+        from .env import GraphEnv
         from .runs import as_runs_env
 
         runs = getattr(self, "runs", None)
@@ -168,7 +171,7 @@ class CompiledGraph(TensorDictSequential):
             env = as_runs_env(env, runs)
         except ValueError as err:
             raise ValueError(f"wrap_env: this graph was compiled for runs={runs}; {err}") from None
-        return TransformedEnv(env, self.make_transforms(fused))
+        return GraphEnv(env, self.make_transforms(fused), lean=lean)
 
     # ------------------------------------------------------------------ learning
     def control_blocks(self) -> dict[str, ControlBlock]:

@@ -102,9 +102,18 @@ class GraphEnvTransform(Transform):
         next_tensordict.set(K.IS_INIT_KEY, torch.zeros((*B, 1), dtype=torch.bool, device=next_tensordict.device))
         next_tensordict.set(self.out_keys[0], next_tensordict.get(self.in_keys[0]))
         for key in self.carried:  # a key the policy did not write is carried unchanged
-            if key not in next_tensordict.keys(True, True):
+            if next_tensordict.get(key, None) is None:
                 next_tensordict.set(key, tensordict.get(key))
         return next_tensordict
+
+    def reset_values(self) -> dict:
+        """What :meth:`_reset` writes in every reset row, as ``key -> (value, dtype)``: ``is_init``
+        True, the reward interface 0, each carried key its default (the lean partial reset of
+        :class:`~hcgl_torchrl.graph.env.GraphEnv` merges these scalars instead of full tensors)."""
+        rspec = self.parent.full_reward_spec[self.in_keys[0]]
+        out = {K.IS_INIT_KEY: (True, torch.bool), self.out_keys[0]: (0, rspec.dtype)}
+        out.update({key: (default, dt) for key, (_, dt, default) in self.carried.items()})
+        return out
 
     def transform_observation_spec(self, observation_spec):
         B = observation_spec.shape
