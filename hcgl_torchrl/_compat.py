@@ -27,7 +27,8 @@ from importlib import metadata
 import torch
 
 __all__ = ["TESTED", "ENV_VAR", "MODES", "installed_versions", "select_fast", "fast", "mode", "stock_path",
-           "add_relu_", "relu_grad_", "tanh_grad_", "greedy_categorical", "storage_write", "storage_take"]
+           "add_relu_", "relu_grad_", "tanh_grad_", "greedy_categorical", "storage_write", "storage_take",
+           "td_get", "td_set"]
 
 TESTED = {"torch": "2.13", "torchrl": "0.14.1", "tensordict": "0.14.3"}   # a prefix of the release numbers
 ENV_VAR = "HCGL_COMPAT"
@@ -79,6 +80,9 @@ try:
     _RELU_GRAD_ = torch.ops.aten.threshold_backward.grad_input    # g <- g * (y > 0), in place
     _TANH_GRAD_ = torch.ops.aten.tanh_backward.grad_input         # g <- g * (1 - y^2), in place
     _CATEGORICAL, _CHOSEN = _QValueModule._categorical, _QValueModule._categorical_action_value
+    from tensordict import TensorDict as _TensorDict
+    _TD_GET_STR, _TD_GET_TUPLE = _TensorDict._get_str, _TensorDict._get_tuple
+    _TD_SET_STR, _TD_SET_TUPLE = _TensorDict._set_str, _TensorDict._set_tuple
 except (AttributeError, RuntimeError, ImportError):  # pragma: no cover - only on an untested torch/torchrl
     _FAST = False
 
@@ -180,3 +184,31 @@ def storage_take(storage, index: torch.Tensor, shape: tuple):
 
         return storage._storage.apply(take, batch_size=list(shape))
     return storage.get(index).reshape(*shape)
+
+
+# ---------------------------------------------------------------------- graph/env.py, blocks/ (the control cycle)
+def td_get(td, key, default=None):
+    """``td.get(key, default)`` of a plain ``TensorDict`` (``None`` when missing, as the public
+    ``get`` of the pinned tensordict; fast: its private ``_get_str`` /
+    ``_get_tuple``, without the public call's key unravelling and checks; ~10 us less per call on
+    this CPU, which adds up over the few dozen reads of a control cycle).  Other tensordict types
+    (lazy stacks, tensorclasses) always take the public ``get``."""
+    if _FAST and type(td) is _TensorDict:
+        if isinstance(key, str):
+            return _TD_GET_STR(td, key, default)
+        return _TD_GET_TUPLE(td, key, default)
+    return td.get(key, default)
+
+
+def td_set(td, key, value):
+    """``td.set(key, value)`` (not in place) of a plain ``TensorDict``, for a tensor whose leading
+    dimensions are already ``td``'s batch shape (fast: its private ``_set_str`` / ``_set_tuple``
+    with ``validated=True``, which skips the shape/device validation of the public call; the
+    callers write tensors computed from ``td``'s own entries).  Returns ``td``."""
+    if _FAST and type(td) is _TensorDict:
+        if isinstance(key, str):
+            _TD_SET_STR(td, key, value, validated=True, inplace=False, non_blocking=False)
+        else:
+            _TD_SET_TUPLE(td, key, value, validated=True, inplace=False, non_blocking=False)
+        return td
+    return td.set(key, value)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import torch
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from .base import Block, Carried
 
 __all__ = ["RewardAccumulator"]
@@ -51,14 +52,14 @@ class RewardAccumulator(Block):
 
     def forward(self, td):
         r = self._inputs(td)
-        s_old, n_old = td.get(self.carried_key("sum")), td.get(self.carried_key("steps"))
-        init = td.get(K.IS_INIT_KEY)
+        s_old, n_old = td_get(td, self.carried_key("sum")), td_get(td, self.carried_key("steps"))
+        init = td_get(td, K.IS_INIT_KEY)
         # the first cycle of an episode carries no reward: start from zero there
         s_prev = torch.where(init, torch.zeros_like(s_old), s_old)
         n_prev = torch.where(init, torch.zeros_like(n_old), n_old)
         counted = ~init
         if self.mode == "episode_discounted":
-            e_old = td.get(self.carried_key("episode_steps"))
+            e_old = td_get(td, self.carried_key("episode_steps"))
             e_prev = torch.where(init, torch.zeros_like(e_old), e_old)
             d_prev = self.gamma ** e_prev.to(s_old.dtype)  # gamma^(steps since the episode began)
             self._set_carried(td, "episode_steps", e_prev + counted.long(), old=e_old)
@@ -77,6 +78,6 @@ class RewardAccumulator(Block):
             reset = reset | alarm
         self._set_carried(td, "sum", torch.where(reset, torch.zeros_like(s), s), old=s_old)
         self._set_carried(td, "steps", torch.where(reset, torch.zeros_like(n), n), old=n_old)
-        td.set(K.out_key(self.name), out)
-        td.set(K.record_key(self.name, "steps"), n)
+        td_set(td, K.out_key(self.name), out)
+        td_set(td, K.record_key(self.name, "steps"), n)
         return td

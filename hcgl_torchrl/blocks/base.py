@@ -21,6 +21,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from .. import keys as K
+from .._compat import td_get, td_set
 
 __all__ = ["Block", "Carried"]
 
@@ -89,8 +90,8 @@ class Block(TensorDictModuleBase):
     def _inputs(self, td: TensorDictBase) -> torch.Tensor:
         ks = self.input_keys
         if len(ks) == 1:
-            return td.get(ks[0])
-        return torch.cat([td.get(k) for k in ks], dim=-1)
+            return td_get(td, ks[0])
+        return torch.cat([td_get(td, k) for k in ks], dim=-1)
 
     _terminal_mode = False
 
@@ -101,30 +102,30 @@ class Block(TensorDictModuleBase):
 
     def _reset_mask(self, td: TensorDictBase) -> torch.Tensor:
         """``is_init`` (first cycle after a (partial) reset), or the chain was entered this cycle."""
-        r = td.get(K.IS_INIT_KEY)
+        r = td_get(td, K.IS_INIT_KEY)
         if self.enter_key is not None:
-            r = r | td.get(self.enter_key)
+            r = r | td_get(td, self.enter_key)
         return r
 
     def _alarm_in(self, td: TensorDictBase):
         """Any received alarm, ``None`` when the block has no alarm input."""
         if not self.alarm_keys:
             return None
-        a = td.get(self.alarm_keys[0])
+        a = td_get(td, self.alarm_keys[0])
         for k in self.alarm_keys[1:]:
-            a = a | td.get(k)
+            a = a | td_get(td, k)
         return a
 
     def _active(self, td: TensorDictBase):
-        return None if self.active_key is None else td.get(self.active_key)
+        return None if self.active_key is None else td_get(td, self.active_key)
 
     def _set_carried(self, td, entry, new, old=None):
         """Write a carried entry to ``next``; inside an inactive chain keep ``old``."""
         active = self._active(td)
         if active is not None:
-            old = td.get(self.carried_key(entry)) if old is None else old
+            old = td_get(td, self.carried_key(entry)) if old is None else old
             new = torch.where(active, new, old)
-        td.set(K.nxt(self.carried_key(entry)), new)
+        td_set(td, K.nxt(self.carried_key(entry)), new)
         return new
 
     def dry_run_out_dim(self, in_dim: int, dtype: torch.dtype) -> int:

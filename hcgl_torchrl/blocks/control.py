@@ -34,6 +34,7 @@ from typing import Callable, Protocol, runtime_checkable
 import torch
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from .base import Block, Carried
 
 __all__ = ["ControlBlock", "Learner"]
@@ -136,11 +137,11 @@ class ControlBlock(Block):
     # ------------------------------------------------------------------ control cycle
     def forward(self, td):
         x = self._inputs(td)
-        held = td.get(K.out_key(self.name))
-        td.set(K.record_key(self.name, "in"), x)
+        held = td_get(td, K.out_key(self.name))
+        td_set(td, K.record_key(self.name, "in"), x)
         if self._terminal(td):  # terminal cycle of a done step: no decision, hold
-            td.set(K.out_key(self.name), held)
-            td.set(K.record_key(self.name, "decision"), torch.zeros_like(td.get(K.IS_INIT_KEY)))
+            td_set(td, K.out_key(self.name), held)
+            td_set(td, K.record_key(self.name, "decision"), torch.zeros_like(td_get(td, K.IS_INIT_KEY)))
             return td
         reset = self._reset_mask(td)
         alarm = self._alarm_in(td)
@@ -149,7 +150,7 @@ class ControlBlock(Block):
         if active is not None:
             decision = decision & active
         if self._counts:
-            n_old = td.get(self.carried_key("n"))
+            n_old = td_get(td, self.carried_key("n"))
             n_prev = torch.where(reset, torch.zeros_like(n_old), n_old)
             end = torch.zeros_like(decision)
             if self.horizon is not None:
@@ -159,7 +160,7 @@ class ControlBlock(Block):
             end = end & decision
             begin = decision & (n_prev == 0)
         if self._stateful:
-            st_old = {k: td.get(key) for k, key in self.policy_state_keys().items()}
+            st_old = {k: td_get(td, key) for k, key in self.policy_state_keys().items()}
             st = self.policy.begin_episode(dict(st_old), begin)
             for k in st_old:
                 st[k] = self._set_carried(td, f"policy/{k}", st[k], old=st_old[k])
@@ -167,7 +168,7 @@ class ControlBlock(Block):
         elif self._records:
             action, rec = self.policy.act_recorded(x)
             for k, key in self.record_keys().items():
-                td.set(key, rec[k])
+                td_set(td, key, rec[k])
         else:
             action = self.policy(x)
         out = torch.where(decision, action, held)
@@ -175,8 +176,8 @@ class ControlBlock(Block):
         if self._counts:
             n_new = torch.where(decision, torch.where(end, torch.zeros_like(n_prev), n_prev + 1), n_prev)
             self._set_carried(td, "n", n_new, old=n_old)
-        td.set(K.out_key(self.name), out)
-        td.set(K.record_key(self.name, "decision"), decision)
+        td_set(td, K.out_key(self.name), out)
+        td_set(td, K.record_key(self.name, "decision"), decision)
         if self.raises_alarm:
-            td.set(K.nxt(K.alarm_key(self.name)), end)
+            td_set(td, K.nxt(K.alarm_key(self.name)), end)
         return td

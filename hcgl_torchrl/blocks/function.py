@@ -13,6 +13,7 @@ from typing import Callable
 import torch
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from .base import Block, Carried
 
 __all__ = ["FunctionBlock", "ConstantBlock", "DelayBlock"]
@@ -63,7 +64,7 @@ class FunctionBlock(Block):
 
     def _call(self, fn, td):
         if self.split_inputs:
-            return fn(*[td.get(k) for k in self.input_keys])
+            return fn(*[td_get(td, k) for k in self.input_keys])
         return fn(self._inputs(td))
 
     def forward(self, td):
@@ -72,7 +73,7 @@ class FunctionBlock(Block):
             out = self._set_carried(td, "out", out)
         td.set(K.out_key(self.name), out)
         if self.alarm is not None:
-            td.set(K.nxt(K.alarm_key(self.name)), self._event(td))
+            td_set(td, K.nxt(K.alarm_key(self.name)), self._event(td))
         return td
 
     def _event(self, td):
@@ -129,12 +130,12 @@ class DelayBlock(Block):
         return K.state_key(name, "prev")
 
     def forward(self, td):
-        prev = td.get(self.carried_key("prev"))
+        prev = td_get(td, self.carried_key("prev"))
         x = self._inputs(td)
         if self._terminal(td):
             x = prev
         self._set_carried(td, "prev", x.to(prev.dtype), old=prev)
-        td.set(K.out_key(self.name), prev)
+        td_set(td, K.out_key(self.name), prev)
         return td
 
 
@@ -156,5 +157,5 @@ class ConstantBlock(Block):
         self.register_buffer("value", value)
 
     def forward(self, td):
-        td.set(K.out_key(self.name), self.value.expand(*td.batch_size, self.out_dim))
+        td_set(td, K.out_key(self.name), self.value.expand(*td.batch_size, self.out_dim))
         return td

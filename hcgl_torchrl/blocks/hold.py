@@ -4,6 +4,7 @@ from __future__ import annotations
 import torch
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from .base import Block, Carried
 
 __all__ = ["HoldBlock"]
@@ -23,7 +24,7 @@ class HoldBlock(Block):
         return int(sum(in_dims))
 
     def forward(self, td):
-        held = td.get(K.out_key(self.name))
+        held = td_get(td, K.out_key(self.name))
         if self._terminal(td):
             out = held
         else:
@@ -33,5 +34,5 @@ class HoldBlock(Block):
                 latch = latch | alarm
             out = torch.where(latch, self._inputs(td), held)
         out = self._set_carried(td, "out", out, old=held)
-        td.set(K.out_key(self.name), out)
+        td_set(td, K.out_key(self.name), out)
         return td

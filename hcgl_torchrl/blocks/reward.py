@@ -34,6 +34,7 @@ import torch
 from torch import nn
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from .base import Carried
 from .function import FunctionBlock
 
@@ -184,10 +185,10 @@ class LinearRewardBlock(FunctionBlock):
         if self.fn.omega.ndim == 2:
             key = self.carried_key("omega")
             if self._terminal(td):          # done rows [n]: each carries its own run's weights
-                out = self.fn(x, td.get(key))
+                out = self.fn(x, td_get(td, key))
             else:
                 out = self.fn(x)
-                td.set(K.nxt(key), self.fn.run_weights(td.batch_size))
+                td_set(td, K.nxt(key), self.fn.run_weights(td.batch_size))
         else:
             out = self.fn(x)
         if self.active_key is not None:

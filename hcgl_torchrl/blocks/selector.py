@@ -15,6 +15,7 @@ from __future__ import annotations
 import torch
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from .base import Block, Carried
 
 __all__ = ["SelectorBlock", "SelectorTail"]
@@ -57,22 +58,22 @@ class SelectorBlock(Block):
                 + [enter_key(self.name, c) for c in range(n)])
 
     def forward(self, td):
-        first = td.get(self.input_keys[0])
+        first = td_get(td, self.input_keys[0])
         rest = self.input_keys[1:]
         idx = (first.round() if first.is_floating_point() else first).long().clamp(0, len(self.chains) - 1)
         idx = idx[..., :1]
-        prev = td.get(self.carried_key("index"))
+        prev = td_get(td, self.carried_key("index"))
         if self._terminal(td):
             idx = prev.clamp(min=0)
-        init = td.get(K.IS_INIT_KEY)
+        init = td_get(td, K.IS_INIT_KEY)
         if rest:
-            td.set(chain_in_key(self.name), torch.cat([td.get(k) for k in rest], -1) if len(rest) > 1
-                   else td.get(rest[0]))
+            td_set(td, chain_in_key(self.name), torch.cat([td_get(td, k) for k in rest], -1) if len(rest) > 1
+                   else td_get(td, rest[0]))
         for c in range(len(self.chains)):
             act = idx == c
-            td.set(active_key(self.name, c), act)
-            td.set(enter_key(self.name, c), act & ((prev != c) | init))
-        td.set(K.nxt(self.carried_key("index")), idx)
+            td_set(td, active_key(self.name, c), act)
+            td_set(td, enter_key(self.name, c), act & ((prev != c) | init))
+        td_set(td, K.nxt(self.carried_key("index")), idx)
         return td
 
 
@@ -87,10 +88,10 @@ class SelectorTail(Block):
         self._n = len(head.chains)
 
     def forward(self, td):
-        outs = [td.get(k) for k in self.input_keys]
+        outs = [td_get(td, k) for k in self.input_keys]
         sel = self.head_name
         out = outs[0]
         for c in range(1, self._n):
-            out = torch.where(td.get(active_key(sel, c)), outs[c], out)
-        td.set(K.out_key(sel), out)
+            out = torch.where(td_get(td, active_key(sel, c)), outs[c], out)
+        td_set(td, K.out_key(sel), out)
         return td

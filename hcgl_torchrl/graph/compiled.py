@@ -19,6 +19,7 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.envs import TransformedEnv
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from ..blocks.base import Block
 from ..blocks.control import ControlBlock
 from .isolation import block_error
@@ -40,9 +41,9 @@ class ActionInterface(TensorDictModuleBase):
 
     def forward(self, tensordict):
         ks = self.driver_keys
-        a = tensordict.get(ks[0]) if len(ks) == 1 else torch.cat([tensordict.get(k) for k in ks], -1)
-        tensordict.set(self.action_key, a)
-        tensordict.set(K.nxt(K.LAST_ACTION_KEY), a)
+        a = td_get(tensordict, ks[0]) if len(ks) == 1 else torch.cat([td_get(tensordict, k) for k in ks], -1)
+        td_set(tensordict, self.action_key, a)
+        td_set(tensordict, K.nxt(K.LAST_ACTION_KEY), a)
         return tensordict
 
 

@@ -33,6 +33,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import TransformedEnv
 
+from .._compat import td_get, td_set
 from .transforms import GraphEnvTransform
 
 __all__ = ["GraphEnv"]
@@ -86,22 +87,22 @@ class GraphEnv(TransformedEnv):
         # step: the base env's entries over the policy's ("next", ...) ones (in the policy's own
         # "next" container: it is this cycle's), then the transform
         base = self.base_env._step(tensordict)
-        nxt = tensordict.get("next", None)
+        nxt = td_get(tensordict, "next", None)
         if nxt is None:
             nxt = base
         else:
             for key, val in base.items():
-                nxt.set(key, val)
+                td_set(nxt, key, val)
         nxt = self.transform._step(tensordict, nxt)
-        tensordict.set("next", nxt)
+        td_set(tensordict, "next", nxt)
         # step_mdp: fresh containers (the collector keeps `tensordict`), entries shared
         out = tensordict.exclude("next", "_reset", *done_keys, *reward_keys).clone(False)
         for key in from_next:
-            val = nxt.get(key, None)
+            val = td_get(nxt, key, None)
             if val is not None:
-                out.set(key, val)
+                td_set(out, key, val)
         # partial reset where any env is done
-        done = out.get("done")
+        done = td_get(out, "done")
         if done.any():
             out = self._partial_reset(out, done.clone(), reset_values)
         return tensordict, out
@@ -118,7 +119,7 @@ class GraphEnv(TransformedEnv):
         fresh = self.base_env._reset(sel)
         if bool(reset.all()):   # TorchRL's merge: a plain update when every env resets
             for key, f in self.transform._reset(sel, fresh).items(True, True):
-                out.set(key, f)
+                td_set(out, key, f)
             return out
         keep = ~reset.reshape(out.batch_size)
         nb, conds = keep.ndim, {}
@@ -130,15 +131,15 @@ class GraphEnv(TransformedEnv):
             return c
 
         for key, f in fresh.items(True, True):
-            val = out.get(key, None)
-            out.set(key, f if val is None else torch.where(cond(f.ndim), val, f))
+            val = td_get(out, key, None)
+            td_set(out, key, f if val is None else torch.where(cond(f.ndim), val, f))
         for key, (v, dt) in reset_values.items():
-            val = out.get(key, None)
+            val = td_get(out, key, None)
             if val is None:
                 continue
             # a scalar keeps val's dtype; a differing dtype needs the full tensor to promote alike
             f = torch.tensor(v, dtype=dt, device=val.device)
             if dt != val.dtype:
                 f = f.expand(val.shape)
-            out.set(key, torch.where(cond(val.ndim), val, f))
+            td_set(out, key, torch.where(cond(val.ndim), val, f))
         return out

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import torch
 
 from .. import keys as K
+from .._compat import td_get, td_set
 from ..blocks.base import Block
 from ..blocks.function import FunctionBlock
 from .errors import GraphError, ShapeMismatchError
@@ -116,8 +117,8 @@ class StateInterface(Block):
 
     def forward(self, td):
         B = td.batch_size
-        xs = [td.get(k).reshape(*B, -1).to(self.dtype) for k in self.keys]
-        td.set(K.STATE_KEY, xs[0] if len(xs) == 1 else torch.cat(xs, -1))
+        xs = [td_get(td, k).reshape(*B, -1).to(self.dtype) for k in self.keys]
+        td_set(td, K.STATE_KEY, xs[0] if len(xs) == 1 else torch.cat(xs, -1))
         return td
 
     def extra_repr(self) -> str:

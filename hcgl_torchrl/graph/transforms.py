@@ -13,6 +13,7 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import Compose, InitTracker, TensorDictPrimer, Transform
 
 from .. import keys as K
+from .._compat import td_get, td_set
 
 __all__ = ["RewardInterface", "make_primer_from_specs"]
 
@@ -99,11 +100,11 @@ class GraphEnvTransform(Transform):
 
     def _step(self, tensordict, next_tensordict):
         B = next_tensordict.batch_size
-        next_tensordict.set(K.IS_INIT_KEY, torch.zeros((*B, 1), dtype=torch.bool, device=next_tensordict.device))
-        next_tensordict.set(self.out_keys[0], next_tensordict.get(self.in_keys[0]))
+        td_set(next_tensordict, K.IS_INIT_KEY, torch.zeros((*B, 1), dtype=torch.bool, device=next_tensordict.device))
+        td_set(next_tensordict, self.out_keys[0], td_get(next_tensordict, self.in_keys[0]))
         for key in self.carried:  # a key the policy did not write is carried unchanged
-            if next_tensordict.get(key, None) is None:
-                next_tensordict.set(key, tensordict.get(key))
+            if td_get(next_tensordict, key, None) is None:
+                td_set(next_tensordict, key, td_get(tensordict, key))
         return next_tensordict
 
     def reset_values(self) -> dict:
