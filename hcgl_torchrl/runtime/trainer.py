@@ -116,8 +116,10 @@ class Trainer:
         if learn and self.waves is not None:
             # training in synchronous waves, one per batch boundary, each run exactly its quota of them
             self.waves.start(self.T, quota=-(-n_episodes // self.E))
+        # track_traj_ids=False: nothing here reads ("collector", "traj_ids"), and keeping them costs a copy
+        # and an update per step
         collector = Collector(self.tenv, self.agent, frames_per_batch=self.R * self.E * self.T, total_frames=-1,
-                              auto_register_policy_transforms=False, device=self.tenv.device)
+                              auto_register_policy_transforms=False, device=self.tenv.device, track_traj_ids=False)
         try:
             for i, batch in enumerate(collector):
                 self.env_steps += batch.numel()

@@ -157,3 +157,23 @@ def test_a_buffer_saved_on_the_fast_path_loads_on_the_stock_path(tmp_path):
     want = ref.sample_runs()
     for key in want.keys(include_nested=True, leaves_only=True):
         assert torch.equal(got[key], want[key]), key
+
+
+# ---------------------------------------------------------------------- tensordict reads / writes (control cycle)
+def test_td_get_and_td_set_agree_with_the_public_calls_on_both_paths():
+    def run():
+        td = TensorDict({"a": torch.zeros(2, 1), ("h", "x", "y"): torch.ones(2, 3)}, batch_size=[2])
+        compat.td_set(td, "a", torch.full((2, 1), 4.0))                 # replace a flat entry
+        compat.td_set(td, ("h", "x", "z"), torch.arange(2.0))            # a new leaf in an existing sub-td
+        compat.td_set(td, ("n", "m"), torch.tensor([True, False]))       # a new sub-td
+        got = [compat.td_get(td, k) for k in ("a", ("h", "x", "y"), ("h", "x", "z"), ("n", "m"))]
+        missing = [compat.td_get(td, "nope"), compat.td_get(td, ("h", "nope")), compat.td_get(td, "nope", 7)]
+        return td, got, missing
+    (fast_td, fast, fmiss), (stock_td, stock, smiss) = both(run)
+    assert fmiss == smiss == [None, None, 7]
+    assert fast[0].tolist() == [[4.0], [4.0]] and fast[2].tolist() == [0.0, 1.0] and fast[3].tolist() == [True, False]
+    assert fast[1].tolist() == [[1.0] * 3] * 2
+    assert set(fast_td.keys(True, True)) == set(stock_td.keys(True, True)) == {"a", ("h", "x", "y"), ("h", "x", "z"), ("n", "m")}
+    for f, s in zip(fast, stock):
+        assert torch.equal(f, s)
+    assert fast_td["h", "x"].batch_size == stock_td["h", "x"].batch_size == torch.Size([2])
