@@ -196,12 +196,15 @@ class EpisodeBuffer:
             w = wave[tr_ep[idx]]
             w, perm = torch.sort(w, stable=True)
             idx = idx[perm]
-            sel = {k_: v[idx] for k_, v in self._tr.items()}
+            # the bookkeeping columns gathered; the (possibly wide) fields are read by _dense
+            # straight into each batch's dense layout
+            sel = {k_: v[idx] for k_, v in self._tr.items() if not k_.startswith("f:")}
             r_of = rank[tr_ep[idx]] - w * n
             bounds = torch.searchsorted(w, torch.arange(k + 1, device=dev)).tolist()
             for j in range(k):
                 a, b = bounds[j], bounds[j + 1]
-                batches.append(self._dense({k_: v[a:b] for k_, v in sel.items()}, r_of[a:b], full > j))
+                batches.append(self._dense({k_: v[a:b] for k_, v in sel.items()}, r_of[a:b], full > j,
+                                           self._tr, idx[a:b]))
         keep_ep = ~(selected | drop)
         self._ep = {k_: v[keep_ep] for k_, v in ep.items()} if bool(keep_ep.any()) else None
         if bool(gone.any()):
@@ -209,8 +212,9 @@ class EpisodeBuffer:
             self._tr = {k_: v[keep_tr] for k_, v in self._tr.items()} if bool(keep_tr.any()) else None
         return batches
 
-    def _dense(self, tr: dict, rank: torch.Tensor, ready: torch.Tensor) -> EpisodeBatch:
-        """``tr``: one batch's transitions; ``rank``: each one's episode slot in its run."""
+    def _dense(self, tr: dict, rank: torch.Tensor, ready: torch.Tensor, src: dict, rows: torch.Tensor) -> EpisodeBatch:
+        """``tr``: one batch's transitions (bookkeeping columns); ``rank``: each one's episode slot in
+        its run; the fields are ``src["f:..."][rows]`` (``rows``: the buffer rows of ``tr``)."""
         R, n = self.n_runs, self.n
         slot = tr["run"] * n + rank
         T = int(tr["step"].max()) + 1
@@ -221,6 +225,18 @@ class EpisodeBuffer:
             out[flat] = v
             return out.reshape(R, n, T, *v.shape[1:])
 
+        # a field [M, ...] -> [R, n, T, ...] in one gather of the rows it needs (each dense slot's
+        # buffer row, padding zeroed): the same tensor as ``dense(src[key][rows])`` without the
+        # intermediate copy of the batch's rows and the zero fill under them
+        pos = torch.full((R * n * T,), -1, dtype=torch.long, device=flat.device)
+        pos[flat] = rows
+        pad = pos < 0
+
+        def gathered(v):
+            out = v.index_select(0, pos.clamp(min=0))
+            out[pad] = 0
+            return out.reshape(R, n, T, *v.shape[1:])
+
         mask = dense(torch.ones_like(tr["step"], dtype=torch.bool), False)
         if self.discount == "decision":
             k = torch.arange(T, dtype=torch.float64, device=slot.device).expand(R, n, T)
@@ -229,10 +245,11 @@ class EpisodeBuffer:
             k = torch.cumsum(ns, -1) - ns
         discount = torch.where(mask, self.gamma ** k, torch.zeros_like(k))
         fields, sums = {}, {}
-        for k_, v in tr.items():
+        for k_, v in src.items():
             if k_.startswith("f:") and k_[2:] in self.summed:
+                v = v[rows]
                 sums[k_[2:]] = v.new_zeros(R * n, *v.shape[1:]).index_add_(0, slot, v).reshape(R, n, *v.shape[1:])
             elif k_.startswith("f:"):
-                fields[k_[2:]] = dense(v)
+                fields[k_[2:]] = gathered(v)
         return EpisodeBatch(ready=ready, reward=dense(tr["reward"]), discount=discount, mask=mask,
                             length=mask.sum(-1), fields=fields, sums=sums)

@@ -93,3 +93,28 @@ def test_transitions_arriving_in_pieces_give_the_same_batches():
     assert [x.returns.tolist() for x in batches] == [[[1.0, 5.0], [30.0, 30.0]], [[4.0, 18.0], [0.0, 0.0]]]
     assert batches[1].fields["r"][0, 1, :, 0].tolist() == [5.0, 6.0, 7.0]
     assert b.counts().tolist() == [1, 1] and b.n_transitions == 3
+
+
+def test_wide_fields_land_in_the_hand_layout():
+    """A wide per-transition field (as GPOMDP's scores over tile features) is read straight into the
+    dense layout: each transition's row at (run, its episode's slot, its step), zero elsewhere, checked
+    against the hand layout of EPISODES placed one row at a time."""
+    d = _data()
+    M = len(d.transitions)
+    wide = torch.randn(M, 37, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    b = EpisodeBuffer(n_runs=2, n_episodes=2, gamma=1.0)
+    b.add(d, {"w": wide, "r": d.transitions["reward"]})
+    batches = b.pop_all()
+    # slots of the hand layout: batch -> run -> the (env, episode) of each slot, in arrival order
+    slots = [{0: [(0, 0), (1, 0)], 1: [(0, 0), (1, 0)]}, {0: [(0, 1), (1, 1)], 1: []}]
+    row = {(int(r), int(e), int(ep), int(s)): i for i, (r, e, ep, s) in enumerate(zip(
+        d.transitions["run"], d.transitions["batch_index"][:, 1], d.transitions["episode"], d.transitions["step"]))}
+    for batch, layout in zip(batches, slots):
+        expected = torch.zeros_like(batch.fields["w"])
+        for run, eps in layout.items():
+            for i, (env, ep) in enumerate(eps):
+                for (r, e, p, s), m in row.items():
+                    if (r, e, p) == (run, env, ep):
+                        expected[run, i, s] = wide[m]
+        assert torch.equal(batch.fields["w"], expected)
+        assert torch.equal(batch.fields["r"][..., 0], batch.reward)
