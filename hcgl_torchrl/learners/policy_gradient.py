@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import torch
 
+from ..value.memory import keep_freed_memory
 from .base import EpisodicLearner
 from .baselines import safe_ratio as _ratio
 from .buffer import EpisodeBatch
@@ -35,6 +36,9 @@ class PolicyGradient(EpisodicLearner):
     def __init__(self, policy, n_episodes: int, step, gamma: float = 1.0, discount: str = "decision"):
         super().__init__(policy.n_runs, n_episodes, gamma, discount)
         self.policy, self.step = policy, as_step_rule(step)
+        # process-wide: the dense [R, n, T, P] score batches reuse freed heap blocks instead of
+        # faulting fresh pages in (values unchanged: hcgl_torchrl.value.memory)
+        keep_freed_memory(large=True)
 
     def transition_fields(self, tr) -> dict:
         with torch.no_grad():

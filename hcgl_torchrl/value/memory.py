@@ -15,6 +15,14 @@ included), idempotent, and a no-op off glibc, with ``HCGL_KEEP_FREED_MEMORY=0``,
 ``HCGL_COMPAT=stock`` (the switch that turns every non-stock path off: :mod:`hcgl_torchrl._compat`).
 ``mallopt`` is a stable glibc interface, so the installed torch / TorchRL versions do not gate it.
 :class:`~hcgl_torchrl.value.DQNLearner` calls it when built.
+
+``keep_freed_memory(large=True)`` also sets ``M_MMAP_MAX`` to 0: blocks above the 32 MiB threshold
+come from the heap as well, so they are reused instead of mapped and faulted in afresh on every
+allocation.  The policy-gradient learners call it (:class:`~hcgl_torchrl.learners.PolicyGradient`):
+a GPOMDP batch over tile features is a dense ``[R, n, T, P]`` of ~150 MB (the Ghavamzadeh agent's
+subtask controllers, ``P = 751``), and faulting those pages in was a third of that experiment's
+learning time (``python -m bench.long --which ghavamzadeh``; docs/speed.md, "Long experiments").
+Only where memory is placed changes, never a value: the same seed gives the same bits.
 """
 from __future__ import annotations
 
@@ -26,23 +34,35 @@ from .. import _compat as compat
 
 __all__ = ["keep_freed_memory"]
 
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _M_MMAP_MAX = -1, -3, -4
 _done: bool | None = None
+_large_done: bool | None = None
 
 
-def keep_freed_memory() -> bool:
-    """Apply the setting once per process; ``True`` if glibc accepted it."""
-    global _done
-    if _done is not None:
-        return _done
-    _done = False
+def _mallopt():
+    """glibc's ``mallopt``, or ``None`` (off glibc, or switched off by the environment)."""
     if os.environ.get("HCGL_KEEP_FREED_MEMORY", "1") == "0" or compat.mode() == "stock":
-        return _done
+        return None
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
         mallopt = libc.mallopt
     except (OSError, AttributeError):
-        return _done
+        return None
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    _done = bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(_M_TRIM_THRESHOLD, (1 << 31) - 1))
-    return _done
+    return mallopt
+
+
+def keep_freed_memory(large: bool = False) -> bool:
+    """Apply the setting once per process; ``True`` if glibc accepted it.  ``large``: blocks above
+    32 MiB from the heap too (``M_MMAP_MAX = 0``, see the module docstring)."""
+    global _done, _large_done
+    if _done is None:
+        mallopt = _mallopt()
+        _done = mallopt is not None and (bool(mallopt(_M_MMAP_THRESHOLD, 32 << 20))
+                                         and bool(mallopt(_M_TRIM_THRESHOLD, (1 << 31) - 1)))
+    if not large:
+        return _done
+    if _large_done is None:
+        mallopt = _mallopt() if _done else None
+        _large_done = mallopt is not None and bool(mallopt(_M_MMAP_MAX, 0))
+    return _large_done
