@@ -10,7 +10,9 @@ every batch, synchronous waves where the experiment uses them), ``--warm`` untim
 then ``--batches`` timed batches.  A whole epoch (35-150 s each) is too long to alternate on shared
 cores; the batches are a slice of one with the epoch's per-step shape.
 
-Per experiment it prints the timed seconds, ms per batch, env steps per second and a ``digest``:
+Each experiment runs in a process of its own (a learner's process-wide allocator setting,
+:mod:`hcgl_torchrl.value.memory`, would otherwise carry over into the next experiment).  Per
+experiment it prints the timed seconds, ms per batch, env steps per second and a ``digest``:
 the sum of the collected rewards and of every learner parameter after the last batch, so that two
 checkouts that should compute the same thing can be seen to (the same seed, the same digest).
 Last line: one JSON object.
@@ -22,7 +24,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -81,15 +86,17 @@ def run_one(name: str, warm: int | None = None, batches: int | None = None, seed
         trainer.waves.start(T, quota=-(-tr.train_episodes // trainer.E))
     collector = Collector(tenv, agent, frames_per_batch=trainer.R * trainer.E * T, total_frames=-1,
                           auto_register_policy_transforms=False, device=tenv.device)
-    rewards, t0, c0, steps = 0.0, None, None, 0
+    rewards, steps = 0.0, 0
+    # the clock runs from the end of the last warm batch (collection of the next one included)
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         for i, batch in enumerate(collector):
-            if i == warm:
-                t0, c0 = time.perf_counter(), time.process_time()
             agent.learn(batch)
             if i >= warm:
                 steps += batch.numel()
                 rewards += float(batch.get(("next", "reward")).double().sum())
+            if i + 1 == warm:
+                t0, c0 = time.perf_counter(), time.process_time()
             if i + 1 >= warm + batches:
                 break
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -100,6 +107,18 @@ def run_one(name: str, warm: int | None = None, batches: int | None = None, seed
     return {"wall_s": round(wall, 3), "cpu_s": round(cpu, 3), "ms_per_batch": round(1e3 * wall / batches, 1),
             "env_steps_per_s": round(steps / wall), "R": trainer.R, "E": trainer.E, "T": T, "warm": warm,
             "batches": batches, "digest": _digest(agent, rewards)}
+
+
+def _in_own_process(name: str, a) -> dict:
+    """``run_one(name, ...)`` in a fresh interpreter (``python -m bench.long --which name``)."""
+    cmd = [sys.executable, "-m", "bench.long", "--which", name, "--seed", str(a.seed)]
+    for flag, v in (("--batches", a.batches), ("--warm", a.warm)):
+        if v is not None:
+            cmd += [flag, str(v)]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+    if out.returncode != 0:
+        raise RuntimeError(f"bench.long: {name} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])[name]
 
 
 def main(argv=None):
@@ -120,7 +139,7 @@ def main(argv=None):
     torch.set_num_threads(1)
     out = {}
     for n in names:
-        out[n] = run_one(n, a.warm, a.batches, a.seed)
+        out[n] = run_one(n, a.warm, a.batches, a.seed) if len(names) == 1 else _in_own_process(n, a)
         print(f"{n}: {out[n]['wall_s']} s for {out[n]['batches']} batches ({out[n]['ms_per_batch']} ms/batch, "
               f"{out[n]['env_steps_per_s']} env steps/s), digest {out[n]['digest']!r}", flush=True)
     print(json.dumps(out))
