@@ -20,8 +20,9 @@ included), idempotent, and a no-op off glibc, with ``HCGL_KEEP_FREED_MEMORY=0``,
 come from the heap as well, so they are reused instead of mapped and faulted in afresh on every
 allocation.  The policy-gradient learners call it (:class:`~hcgl_torchrl.learners.PolicyGradient`):
 a GPOMDP batch over tile features is a dense ``[R, n, T, P]`` of ~150 MB (the Ghavamzadeh agent's
-subtask controllers, ``P = 751``), and faulting those pages in was a third of that experiment's
-learning time (``python -m bench.long --which ghavamzadeh``; docs/speed.md, "Long experiments").
+subtask controllers, ``P = 751``), and faulting those pages in afresh for every batch cost about a
+quarter of that experiment's time (``python -m bench.long --which ghavamzadeh``, with and without
+``HCGL_KEEP_FREED_MEMORY=0``; docs/speed.md, "Long experiments").
 Only where memory is placed changes, never a value: the same seed gives the same bits.
 """
 from __future__ import annotations
