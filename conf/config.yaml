@@ -60,6 +60,11 @@ trainer:
   # until all have ended, and restart together after the learners' update -- the original's one
   # environment per run, with E of them in parallel. Costs the longest episode of every wave.
   synchronous: false
+  # Idle after quota (docs/train.md): in training, once a run has started its train_episodes
+  # episodes, each of its environments idles when its episode ends (state frozen, reward 0, root key
+  # wave_idle true) until the phase ends, so every run learns from exactly its first train_episodes
+  # started episodes. Idle environments are masked, not skipped: they still cost a step each.
+  idle_after_quota: false
   # Safety bound on collector batches per phase (raises a clear error if a phase never ends).
   max_batches_per_phase: 100000
   # Save the last evaluation epoch's transitions as a TensorDict replay buffer (read by irl/).

@@ -272,6 +272,7 @@ def run(cfg: DictConfig, run_dir: Path, overrides: list[str] | None = None) -> d
                       steps_per_batch=cfg.trainer.steps_per_batch, gamma=gamma,
                       max_batches_per_phase=cfg.trainer.max_batches_per_phase,
                       synchronous=cfg.trainer.synchronous,
+                      idle_after_quota=bool(cfg.trainer.get("idle_after_quota") or False),
                       freeze=OmegaConf.to_container(cfg.trainer.freeze) if cfg.trainer.get("freeze") else None)
     trainer.env_steps = env_steps
     trainer.last_eval_batches = eval_batches

@@ -29,6 +29,8 @@ class TrainerConfig:
     max_batches_per_phase: int = setting(ge=1, help="safety bound on collector batches per phase")
     save_transitions: bool = setting(help="save the last evaluation epoch's transitions (read by irl/)")
     synchronous: bool | None = setting(None, help="train in synchronous waves")
+    idle_after_quota: bool | None = setting(None, help="a run that has started its train_episodes idles "
+                                                       "(no more collecting or learning) until the phase ends")
     freeze: dict[str, int] | None = setting(None, help="block -> number of first training epochs without learning")
 
 

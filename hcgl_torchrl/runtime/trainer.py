@@ -5,8 +5,13 @@ per run with learning on, then ``eval_episodes`` per run with learning off, and 
 mean discounted return J and mean length L of the evaluation episodes.  Data comes from a TorchRL
 ``Collector`` driving the compiled graph over ``graph.wrap_env(env)`` in ``[R, E, T]`` batches;
 every environment restarts as soon as its episode ends, and a phase ends when every run has
-completed its episode quota (a run that finishes early keeps collecting -- and learning, in training
--- until the slowest run is done; in synchronous waves it idles instead).  Evaluation averages each
+completed its episode quota.  With ``idle_after_quota`` (the config's default) a training phase
+gives each run exactly its ``train_episodes`` first-started episodes: once a run has started them,
+an environment of it whose episode ends idles until the phase ends
+(:meth:`~hcgl_torchrl.runtime.waves.SynchronousWaves.start_async`), so a run done early neither
+collects nor learns until the slowest run is done; without it such a run keeps collecting and
+learning, the pre-thesis-protocol behaviour.  In synchronous waves a run idles after its waves
+instead.  Evaluation averages each
 run's first ``eval_episodes`` episodes in *start* order and runs until they have all ended: the
 first ones to end would favour short episodes (:mod:`~hcgl_torchrl.runtime.episodes`).
 
@@ -32,7 +37,7 @@ from torchrl.collectors import Collector
 
 from ..io.blocks import add_next_inputs
 from .episodes import EpisodeTracker
-from .waves import SynchronousWaves
+from .waves import IDLE_KEY, SynchronousWaves
 
 __all__ = ["Trainer", "EpochResult"]
 
@@ -43,8 +48,9 @@ class EpochResult:
     J: torch.Tensor            # [R]
     L: torch.Tensor            # [R]
     learner_stats: dict = field(default_factory=dict)   # block -> {stat: float or [R] tensor}
-    env_steps: int = 0
+    env_steps: int = 0         # environment steps the epoch's phases stepped, idle ones included
     wall_s: float = 0.0
+    idle_steps: int = 0        # of which idle (no environment's step: waves, idle after quota)
 
 
 class Trainer:
@@ -64,23 +70,30 @@ class Trainer:
             environments run one episode each and restart together, as the original's one
             environment per run, each run ``ceil(train_episodes / E)`` waves per epoch and then idle
             (so it learns from that many episodes, as the original's run); evaluation is unchanged.
+        idle_after_quota: in training phases (without ``synchronous``), a run that has started its
+            ``train_episodes`` episodes idles each environment when its episode ends, until the phase
+            ends: every run learns from exactly its first ``train_episodes`` started episodes.
+            Evaluation never idles: its phase ends when every run's first-started episodes have
+            ended either way, and J already averages exactly those.
     """
 
     def __init__(self, env, agent, *, train_episodes: int, eval_episodes: int, steps_per_batch: int = 100,
                  gamma: float | None = None, max_batches_per_phase: int = 100_000, freeze: dict | None = None,
-                 synchronous: bool = False):
+                 synchronous: bool = False, idle_after_quota: bool = False):
         for name, v in (("train_episodes", train_episodes), ("eval_episodes", eval_episodes),
                         ("steps_per_batch", steps_per_batch)):
             if not isinstance(v, int) or v < (0 if name == "train_episodes" else 1):
                 raise ValueError(f"Trainer: {name} must be a positive int, got {v!r}")
+        for name, v in (("synchronous", synchronous), ("idle_after_quota", idle_after_quota)):
+            if not isinstance(v, bool):
+                raise ValueError(f"Trainer: {name} must be true or false, got {v!r}")
         if gamma is None and not hasattr(env, "gamma"):
             raise ValueError(f"Trainer: the env ({type(env).__name__}) has no gamma attribute for the discounted "
                              f"return J; pass Trainer(..., gamma=0.99) (or set env.gamma)")
         self.env, self.agent = env, agent
         self.tenv = agent.wrap_env(env)          # the runs rule: refuses a shape it cannot map, with the fix
-        if not isinstance(synchronous, bool):
-            raise ValueError(f"Trainer: synchronous must be true or false, got {synchronous!r}")
-        self.waves = SynchronousWaves() if synchronous else None
+        self.synchronous, self.idle_after_quota = synchronous, idle_after_quota
+        self.waves = SynchronousWaves() if synchronous or idle_after_quota else None
         if self.waves is not None:                   # first: the graph's reward interface reads its zeros
             self.tenv.insert_transform(0, self.waves)
         self.R, self.E = int(self.tenv.batch_size[0]), int(self.tenv.batch_size[1])
@@ -88,7 +101,8 @@ class Trainer:
         self.T = steps_per_batch
         self.gamma = float(env.gamma if gamma is None else gamma)
         self.max_batches = max_batches_per_phase
-        self.env_steps = 0
+        self.env_steps = 0       # environment steps stepped, idle ones included (what the tensor program ran)
+        self.idle_steps = 0      # of which idle (waves or idle after quota): no environment's step
         self.last_eval_batches: list[TensorDictBase] = []
         self.freeze = dict(freeze or {})
         blocks = agent.control_blocks()
@@ -102,8 +116,9 @@ class Trainer:
 
     # ------------------------------------------------------------------ one phase
     def _phase(self, n_episodes: int, learn: bool, keep_batches: bool = False):
-        """Collect until every run has ``n_episodes`` episodes: in training the first to end, in
-        evaluation its first ``n_episodes`` to *start*, all ended (unbiased, see runtime/episodes)."""
+        """Collect until every run has ``n_episodes`` episodes: in training the first to end (with
+        ``idle_after_quota`` the only ones: its first ``n_episodes`` to start), in evaluation its first
+        ``n_episodes`` to *start*, all ended (unbiased, see runtime/episodes)."""
         self.agent.train(learn)
         self.agent.reset_induced()
         tracker = EpisodeTracker(self.tenv.batch_size, self.gamma, device=self.tenv.device)
@@ -113,14 +128,19 @@ class Trainer:
             return tracker, stats, kept
         # device=env.device: with the default (policy/storing devices None) TorchRL casts the whole
         # carrier with .to(env_device) on every step, a visible part of a ship-steering control cycle
-        if learn and self.waves is not None:
+        if learn and self.synchronous:
             # training in synchronous waves, one per batch boundary, each run exactly its quota of them
             self.waves.start(self.T, quota=-(-n_episodes // self.E))
+        elif learn and self.idle_after_quota:
+            # each run's first n_episodes started episodes, then its environments idle
+            self.waves.start_async(n_episodes)
         collector = Collector(self.tenv, self.agent, frames_per_batch=self.R * self.E * self.T, total_frames=-1,
                               auto_register_policy_transforms=False, device=self.tenv.device)
         try:
             for i, batch in enumerate(collector):
                 self.env_steps += batch.numel()
+                if self.waves is not None and self.waves.active:
+                    self.idle_steps += int(batch.get(IDLE_KEY).sum())
                 if learn:
                     for blk, s in self.agent.learn(batch).items():
                         stats.setdefault(blk, []).append(s)
@@ -140,12 +160,13 @@ class Trainer:
         return tracker, stats, kept
 
     def evaluate(self, epoch: int, keep_batches: bool = False) -> EpochResult:
-        t0 = time.perf_counter()
+        t0, steps0, idle0 = time.perf_counter(), self.env_steps, self.idle_steps
         tracker, _, kept = self._phase(self.eval_episodes, learn=False, keep_batches=keep_batches)
         # with each control block's next input, so that its induced episodes can be read back (io.blocks)
         self.last_eval_batches = add_next_inputs(self.agent, kept)
         J, L = tracker.summary(self.eval_episodes)
-        return EpochResult(epoch, J, L, wall_s=time.perf_counter() - t0)
+        return EpochResult(epoch, J, L, env_steps=self.env_steps - steps0, wall_s=time.perf_counter() - t0,
+                           idle_steps=self.idle_steps - idle0)
 
     def evaluation_episodes(self, n: int | None = None) -> tuple[list[list[float]], list[list[int]]]:
         """One evaluation phase (learning off) of ``n`` episodes per run (default ``eval_episodes``);
@@ -160,7 +181,7 @@ class Trainer:
 
     def train_epoch(self, epoch: int, keep_batches: bool = False) -> EpochResult:
         """Training episodes (learning on), then the evaluation of epoch ``epoch``."""
-        t0 = time.perf_counter()
+        t0, steps0, idle0 = time.perf_counter(), self.env_steps, self.idle_steps
         held = {name: self.agent.block(name).frozen for name, n in self.freeze.items() if epoch <= n}
         for name in held:
             self.agent.block(name).frozen = True
@@ -172,6 +193,7 @@ class Trainer:
         res = self.evaluate(epoch, keep_batches=keep_batches)
         res.learner_stats = _merge_stats(stats)
         res.wall_s = time.perf_counter() - t0
+        res.env_steps, res.idle_steps = self.env_steps - steps0, self.idle_steps - idle0
         return res
 
 

@@ -49,7 +49,8 @@ def test_smoke_run_writes_outputs(exp, tmp_path):
 @pytest.mark.parametrize("override,key", [
     ("trainer.train_episodes=-5", "trainer.train_episodes"), ("runs=0", "runs"),
     ("trainer.eval_episodes=0", "trainer.eval_episodes"), ("dtype=float16", "dtype"),
-    ("trainer.synchronous=maybe", "trainer.synchronous"), ("name=''", "name"), ("gamma=1.5", "gamma"),
+    ("trainer.synchronous=maybe", "trainer.synchronous"), ("trainer.idle_after_quota=maybe", "trainer.idle_after_quota"),
+    ("name=''", "name"), ("gamma=1.5", "gamma"),
     ("gamma=0", "gamma"), ("observation_key=[]", "observation_key"), ("observation_key=[[a,b]]", "observation_key"),
 ])
 def test_impossible_values(override, key, tmp_path):

@@ -1,5 +1,6 @@
 """Synchronous waves against a trace written out by hand: a countdown env whose episode lengths are
 fixed per environment, so every idle step, restart and truncation is known in advance."""
+import pytest
 import torch
 from torchrl.envs import TransformedEnv
 
@@ -73,7 +74,6 @@ def test_a_run_idles_after_its_quota_by_hand():
 
 
 def test_quota_must_be_positive():
-    import pytest
     with pytest.raises(ValueError, match="quota must be a positive int"):
         SynchronousWaves().start(4, quota=0)
 
@@ -96,9 +96,11 @@ def test_inactive_is_the_plain_env():
     assert torch.equal(td["observation"], plain["observation"])
 
 
-def test_learners_see_no_idle_step_on_ship_hcgl():
-    # the ship HCGL agent rolled out in waves: every induced transition the extractor emits (C_H's and
-    # C_L's) starts on a real step, and C_H's complete induced episodes are exactly the real episodes
+@pytest.mark.parametrize("mode", ["waves", "async"])
+def test_learners_see_no_idle_step_on_ship_hcgl(mode):
+    # the ship HCGL agent rolled out in waves (or idling after a quota of 4 episodes per run): every
+    # induced transition the extractor emits (C_H's GPOMDP and C_L's PGPE; every learner family reads
+    # only these) starts on a real step, and C_H's complete induced episodes are exactly the real episodes
     import sys
     from pathlib import Path
 
@@ -114,7 +116,7 @@ def test_learners_see_no_idle_step_on_ship_hcgl():
     waves = SynchronousWaves()
     tenv = agent.wrap_env(env)
     tenv.insert_transform(0, waves)
-    waves.start(50)
+    waves.start(50) if mode == "waves" else waves.start_async(4)
     td = tenv.rollout(400, policy=agent, break_when_any_done=False)
     idle = td[IDLE_KEY][..., 0]
     assert idle.any() and not idle.all()
@@ -158,3 +160,59 @@ def test_trainer_gives_each_run_exactly_its_quota_of_episodes():
     tr = Trainer(env, g.compile(env=env), train_episodes=4, eval_episodes=1, steps_per_batch=2, synchronous=True)
     tr.train_epoch(1)
     assert counter.seen.tolist() == [6, 6]
+
+
+# ---------------------------------------------------------------- idle after quota (start_async)
+class _Async(Countdown):
+    """Run 0: episodes of 1 and 3 steps; run 1: both 2 steps (they end together)."""
+
+    lengths = [[1, 3], [2, 2]]
+
+
+def _async_rollout(quota, steps=6):
+    waves = SynchronousWaves()
+    tenv = TransformedEnv(_Async([2, 2], seed=0), waves)
+    waves.start_async(quota)
+    return tenv.rollout(steps, break_when_any_done=False)
+
+
+def test_async_quota_idles_each_env_when_its_run_has_started_its_quota_by_hand():
+    # quota 3, written out by hand.  Run 0: env 0 ends at 0 (3rd start: it restarts), ends again at 1
+    # (quota started: idle from 2); env 1 ends at 2, idle from 3.  Run 1: both end at 1 with one start
+    # left: env 0 (lower index) restarts and ends at 3, env 1 idles from 2.
+    td = _async_rollout(3)
+    idle = td[IDLE_KEY][..., 0]
+    assert idle.tolist() == [[[F, F, T, T, T, T], [F, F, F, T, T, T]],
+                             [[F, F, F, F, T, T], [F, F, T, T, T, T]]]
+    assert td["next", "done"][..., 0].tolist() == [[[T, T, F, F, F, F], [F, F, T, F, F, F]],
+                                                   [[F, T, F, T, F, F], [F, T, F, F, F, F]]]
+    assert not td["next", "truncated"].any()                        # idling never ends in the phase
+    assert td["next", "reward"][..., 0].tolist() == (~idle).double().tolist()
+    k = td["observation"][..., 0]                                   # the state is frozen while idle
+    assert k.tolist() == [[[0, 0, 0, 0, 0, 0], [0, 1, 2, 0, 0, 0]], [[0, 1, 0, 1, 0, 0], [0, 1, 0, 0, 0, 0]]]
+    tr = EpisodeTracker([2, 2], gamma=1.0)
+    tr.update(td)
+    assert tr.counts().tolist() == [3, 3]
+    assert sorted(tr.lengths[0]) == [1, 1, 3] and tr.lengths[1] == [2, 2, 2]
+
+
+def test_async_quota_below_the_envs_per_run_idles_the_rest_from_the_first_step():
+    td = _async_rollout(1, steps=4)
+    idle = td[IDLE_KEY][..., 0]
+    # run 0: env 0's one episode ends at 0; run 1: env 0's at 1; env 1 of each run never starts one
+    assert idle.tolist() == [[[F, T, T, T], [T, T, T, T]], [[F, F, T, T], [T, T, T, T]]]
+    tr = EpisodeTracker([2, 2], gamma=1.0)
+    tr.update(td)
+    assert tr.counts().tolist() == [1, 1]
+
+
+def test_async_quota_must_be_positive_and_stop_makes_the_plain_env():
+    with pytest.raises(ValueError, match="start_async: quota must be a positive int"):
+        SynchronousWaves().start_async(0)
+    waves = SynchronousWaves()
+    tenv = TransformedEnv(_Async([2, 2], seed=0), waves)
+    waves.start_async(1)
+    waves.stop()
+    td = tenv.rollout(6, break_when_any_done=False)
+    assert not td[IDLE_KEY].any()
+    assert torch.equal(td["next", "done"], _Async([2, 2], seed=0).rollout(6, break_when_any_done=False)["next", "done"])
