@@ -5,15 +5,14 @@ per run with learning on, then ``eval_episodes`` per run with learning off, and 
 mean discounted return J and mean length L of the evaluation episodes.  Data comes from a TorchRL
 ``Collector`` driving the compiled graph over ``graph.wrap_env(env)`` in ``[R, E, T]`` batches;
 every environment restarts as soon as its episode ends, and a phase ends when every run has
-completed its episode quota.  With ``idle_after_quota`` (the config's default) a training phase
-gives each run exactly its ``train_episodes`` first-started episodes: once a run has started them,
-an environment of it whose episode ends idles until the phase ends
-(:meth:`~hcgl_torchrl.runtime.waves.SynchronousWaves.start_async`), so a run done early neither
-collects nor learns until the slowest run is done; without it such a run keeps collecting and
-learning, the pre-thesis-protocol behaviour.  In synchronous waves a run idles after its waves
-instead.  Evaluation averages each
-run's first ``eval_episodes`` episodes in *start* order and runs until they have all ended: the
-first ones to end would favour short episodes (:mod:`~hcgl_torchrl.runtime.episodes`).
+completed its episode quota.  By default a run done early keeps collecting and learning until the
+slowest run is done (more episodes than its quota: a departure from the thesis protocol).  With
+``idle_after_quota`` a training phase gives each run exactly its ``train_episodes`` first-started
+episodes: once a run has started them, an environment of it whose episode ends idles until the phase
+ends (:meth:`~hcgl_torchrl.runtime.waves.SynchronousWaves.start_async`).  In synchronous waves a run
+idles after its waves instead.  Evaluation averages each run's first ``eval_episodes`` episodes in
+*start* order and runs until they have all ended: the first ones to end would favour short episodes
+(:mod:`~hcgl_torchrl.runtime.episodes`).
 
 ``freeze={block: n}`` keeps control block ``block`` from learning in training epochs 1..n (its
 policy still acts and explores; thesis §4.3.2: the Segway's high level is not updated for the first
