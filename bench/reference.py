@@ -1,6 +1,6 @@
 """The main job against the plain-PyTorch reference, side by side (docs/speed.md).
 
-    python -m bench.reference --epochs 6 --pairs 2 [--reference PATH] [--out DIR] [--main-overrides K=V ...]
+    python -m bench.reference --reference PATH/hcgl_batched.py --epochs 6 --pairs 2 [--out DIR] [--main-overrides K=V ...]
 
 Runs, alternately and ``--pairs`` times, the main job
 
@@ -12,8 +12,8 @@ and the reference
 
 each as its own process with one thread (``OMP_NUM_THREADS=MKL_NUM_THREADS=1``; the main job's
 ``threads`` is 1 by default), so that load on a shared machine hits both alike.  The reference is a
-separate script (the shared ``bench-reference/hcgl_batched.py``, by default ``../shared/...`` next to
-the repository): a measuring stick that is run, never imported.  Each pair prints the wall time, the
+separate script kept outside the repository (``hcgl_batched.py``, given with ``--reference``): a
+measuring stick that is run, never imported.  Each pair prints the wall time, the
 user CPU time and the peak resident memory of both processes and their ratios (main / reference),
 with each side's final J and environment steps; the last line is one JSON object with every pair
 and the median wall and CPU ratios.
@@ -31,17 +31,16 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_REFERENCE = Path("..") / "shared" / "bench-reference" / "hcgl_batched.py"
 
 
-def reference_path(path: str | os.PathLike | None) -> Path:
-    """The reference script: ``path`` (relative ones from the repository root), by default
-    :data:`DEFAULT_REFERENCE`; a one-line error when it is not a file."""
-    p = Path(path) if path is not None else DEFAULT_REFERENCE
+def reference_path(path: str | os.PathLike) -> Path:
+    """The reference script ``path`` (a relative one from the repository root); a one-line error when
+    it is not a file."""
+    p = Path(path)
     p = p if p.is_absolute() else ROOT / p
     if not p.is_file():
         raise SystemExit(f"bench.reference: no reference script at {p}; pass --reference PATH to the plain-PyTorch "
-                         f"hcgl_batched.py (the shared bench-reference folder)")
+                         f"hcgl_batched.py")
     return p.resolve()
 
 
@@ -86,8 +85,9 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(prog="python -m bench.reference", description=__doc__.split("\n\n")[0])
     ap.add_argument("--epochs", type=int, default=6, help="epochs of both jobs (default 6)")
     ap.add_argument("--pairs", type=int, default=2, help="alternating (main, reference) pairs (default 2)")
-    ap.add_argument("--reference", default=None,
-                    help=f"the reference script (default {DEFAULT_REFERENCE}, relative to the repository root)")
+    ap.add_argument("--reference", required=True,
+                    help="the plain-PyTorch reference script hcgl_batched.py (a relative path is taken from the "
+                         "repository root)")
     ap.add_argument("--out", default=None, help="folder of the runs' outputs and logs (default: a new one under /tmp)")
     ap.add_argument("--main-overrides", nargs="*", default=[], help="extra train.py overrides of the main job")
     args = ap.parse_args(argv)

@@ -21,7 +21,9 @@ def test_the_alternated_commands(tmp_path):
                      "--threads", "1", "--out", str(tmp_path / "reference_1.json")]
 
 
-def test_counts_must_be_positive(capsys):
+def test_counts_must_be_positive(capsys, tmp_path):
+    ref = tmp_path / "hcgl_batched.py"
+    ref.write_text("")
     with pytest.raises(SystemExit):
-        reference.main(["--pairs", "0"])
+        reference.main(["--reference", str(ref), "--pairs", "0"])
     assert "--pairs must be a positive int" in capsys.readouterr().err
